@@ -1,0 +1,116 @@
+"""A lidar scan as an organised range image, and the observation the models see.
+
+Sensor frame: the robot frame (x forward, y left, z up) raised to the lidar's mount height, so
+that the ground lies at about ``z = -mount_height``. Ring ``i`` has elevation
+``elevations[i]`` (ring 0 is the lowest); column ``j`` has azimuth ``azimuths[j]``, increasing
+counter-clockwise (from the robot's right to its left), zero straight ahead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class ObservationError(ValueError):
+    """Sensor data is malformed (wrong shape, NaN, empty)."""
+
+
+@dataclass(frozen=True)
+class LidarGeometry:
+    """Beam directions of an organised scan: elevations (R,) and azimuths (W,) [rad]."""
+
+    elevations: np.ndarray
+    azimuths: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self.elevations), len(self.azimuths)
+
+    def directions(self) -> np.ndarray:
+        """Unit beam directions (R, W, 3) in the sensor frame."""
+        el = self.elevations[:, None]
+        az = self.azimuths[None, :]
+        return np.stack(
+            np.broadcast_arrays(np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)),
+            axis=-1,
+        )
+
+
+@dataclass
+class Scan:
+    """One lidar sweep.
+
+    Attributes:
+        ranges: (R, W) float32 range [m]; 0 where the beam gave no return.
+        intensity: (R, W) uint8 reflectivity, 0 where no return.
+        geometry: beam directions.
+        stamp: time [s].
+    """
+
+    ranges: np.ndarray
+    intensity: np.ndarray
+    geometry: LidarGeometry
+    stamp: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.ranges.shape != self.geometry.shape or self.intensity.shape != self.ranges.shape:
+            raise ObservationError(
+                f"scan arrays {self.ranges.shape}/{self.intensity.shape} do not match the "
+                f"lidar geometry {self.geometry.shape}"
+            )
+
+    def points(self) -> np.ndarray:
+        """Returned points (N, 5): x, y, z [m] in the sensor frame, intensity, ring index."""
+        valid = self.ranges > 0
+        xyz = self.geometry.directions()[valid] * self.ranges[valid][:, None]
+        ring = np.broadcast_to(np.arange(self.ranges.shape[0])[:, None], self.ranges.shape)
+        return np.concatenate(
+            [xyz, self.intensity[valid][:, None].astype(np.float64), ring[valid][:, None]], axis=1
+        ).astype(np.float32)
+
+
+@dataclass
+class Observation:
+    """What the robot senses at one planning step: its last 3 scans and last 10 velocities.
+
+    Attributes:
+        ranges: (S, R, W) float32 range images of the last S scans, oldest first [m].
+        intensity: (S, R, W) uint8.
+        velocities: (V, 2) float32 (linear [m/s], angular [rad/s]) odometry, oldest first.
+        geometry: beam directions shared by the scans.
+    """
+
+    ranges: np.ndarray
+    intensity: np.ndarray
+    velocities: np.ndarray
+    geometry: LidarGeometry
+
+    def validate(self, n_scans: int = 3, n_velocities: int = 10) -> Observation:
+        """Raise ObservationError naming the problem; return self when the data is usable."""
+        r, w = self.geometry.shape
+        if self.ranges.shape != (n_scans, r, w):
+            raise ObservationError(
+                f"ranges must have shape ({n_scans}, {r}, {w}) (scans, rings, columns), "
+                f"got {self.ranges.shape}"
+            )
+        if self.intensity.shape != self.ranges.shape:
+            raise ObservationError(
+                f"intensity shape {self.intensity.shape} differs from ranges {self.ranges.shape}"
+            )
+        if not np.all(np.isfinite(self.ranges)):
+            raise ObservationError("ranges contain NaN or infinite values")
+        if np.any(self.ranges < 0):
+            raise ObservationError("ranges contain negative values")
+        empty = ~np.any(self.ranges > 0, axis=(1, 2))
+        if np.any(empty):
+            raise ObservationError(f"scan(s) {np.flatnonzero(empty).tolist()} have no returns")
+        if self.velocities.shape != (n_velocities, 2):
+            raise ObservationError(
+                f"velocities must have shape ({n_velocities}, 2) (linear, angular), "
+                f"got {self.velocities.shape}"
+            )
+        if not np.all(np.isfinite(self.velocities)):
+            raise ObservationError("velocities contain NaN or infinite values")
+        return self
