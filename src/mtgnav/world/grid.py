@@ -115,6 +115,20 @@ class SemanticMap:
             self._cache[key] = d.astype(np.float32)
         return self._cache[key]
 
+    def signed_distance_field(self, profile: str = "sidewalk") -> np.ndarray:
+        """(H, W) float32 signed distance [m]: positive clearance on traversable cells, minus the
+        distance to the nearest traversable cell inside non-traversable ones.
+
+        Unlike the plain distance field, its gradient points out of obstacles everywhere, which
+        is what a traversability loss needs to push a path off an obstacle.
+        """
+        key = ("sdf", profile)
+        if key not in self._cache:
+            trav = self.traversable(profile)
+            inside = ndimage.distance_transform_edt(~trav) * self.resolution
+            self._cache[key] = (self.distance_field(profile) - inside).astype(np.float32)
+        return self._cache[key]
+
     def require_traversable(self, profile: str = "sidewalk") -> None:
         """Raise MapError if the map has no traversable cell for ``profile``."""
         if not self.traversable(profile).any():

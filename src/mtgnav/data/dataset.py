@@ -1,0 +1,157 @@
+"""Reading datasets: a PyTorch ``Dataset`` over one split, and a collate function.
+
+Each item is a dict of NumPy arrays:
+
+- ``ranges`` (3, R, W) float32 [m] and ``intensity`` (3, R, W) float32 in [0, 1], oldest first;
+- ``velocities`` (10, 2) float32 (v [m/s], w [rad/s]), oldest first;
+- ``gt_paths`` (G, 16, 2) float32, robot frame, origin excluded;
+- ``dist_field`` (H, W) float32 *signed* distance [m] to the nearest non-traversable cell on the
+  local grid (negative inside non-traversable ground), derived on load from the world map;
+- ``pose`` (3,) float64 true pose, ``occlusion`` float, ``index`` int.
+
+``collate`` pads the variable number of ground-truth paths and adds ``gt_mask`` (B, G).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from mtgnav.config import from_dict
+from mtgnav.data.format import (
+    DatasetError,
+    Shard,
+    manifest_id,
+    read_manifest,
+    read_shard,
+    verify_shard,
+)
+from mtgnav.data.localgrid import LocalGridConfig
+from mtgnav.sensors.lidar import LidarConfig
+from mtgnav.sensors.scan import Observation
+from mtgnav.world.grid import local_grid_points, sample_field
+
+SPLITS = ("train", "val", "test", "all")
+
+
+class MTGDataset(Dataset):
+    """Samples of one split (``train``, ``val``, ``test`` or ``all``) of a dataset folder.
+
+    Shards are checked against the manifest's checksums when opened; ``verify=False`` skips
+    that (for quick looks at huge datasets).
+    """
+
+    def __init__(self, root: str | Path, split: str = "train", verify: bool = True):
+        self.root = Path(root)
+        if split not in SPLITS:
+            raise DatasetError(f"unknown split {split!r}; choose one of {SPLITS}")
+        self.manifest = read_manifest(self.root)
+        self.manifest_id = manifest_id(self.manifest)
+        settings = self.manifest["settings"]
+        self.lidar_config = from_dict(LidarConfig, settings["lidar"])
+        self.lidar_geometry = self.lidar_config.geometry()
+        self.grid = from_dict(LocalGridConfig, settings["grid"])
+        self.profile = settings["groundtruth"]["profile"]
+        names = (
+            [w["name"] for w in self.manifest["worlds"]]
+            if split == "all"
+            else self.manifest["splits"][split]
+        )
+        by_name = {w["name"]: w for w in self.manifest["worlds"]}
+        self.shards: list[Shard] = []
+        for name in names:
+            entry = by_name[name]
+            path = verify_shard(self.root, entry) if verify else self.root / entry["file"]
+            self.shards.append(read_shard(path))
+        self._sdf = [s.world.signed_distance_field(self.profile) for s in self.shards]
+        counts = [len(s.sample_pose) for s in self.shards]
+        self._starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+    def __len__(self) -> int:
+        return int(self._starts[-1])
+
+    def locate(self, index: int) -> tuple[int, int]:
+        """(shard number, sample number in that shard) of a dataset index."""
+        if not 0 <= index < len(self):
+            raise IndexError(f"sample {index} out of range for {len(self)} samples")
+        w = int(np.searchsorted(self._starts, index, side="right") - 1)
+        return w, int(index - self._starts[w])
+
+    def observation(self, index: int) -> Observation:
+        """The raw observation (3 scans, 10 velocities) of a sample, as a robot would give it."""
+        w, i = self.locate(index)
+        s = self.shards[w]
+        scans = s.sample_scans[i]
+        return Observation(
+            ranges=s.ranges(scans),
+            intensity=s.scan_intensity[scans],
+            velocities=s.odom[s.sample_odom[i]],
+            geometry=self.lidar_geometry,
+        )
+
+    def __getitem__(self, index: int) -> dict[str, Any]:
+        w, i = self.locate(index)
+        s = self.shards[w]
+        obs = self.observation(index)
+        pose = s.sample_pose[i]
+        pts = local_grid_points(pose, self.grid.x_range, self.grid.y_range, self.grid.resolution)
+        sdf = sample_field(s.world, self._sdf[w], pts, outside=-1.0).astype(np.float32)
+        return {
+            "ranges": obs.ranges,
+            "intensity": obs.intensity.astype(np.float32) / 255.0,
+            "velocities": obs.velocities.astype(np.float32),
+            "gt_paths": s.gt(i),
+            "dist_field": sdf,
+            "pose": pose,
+            "occlusion": float(s.sample_occlusion[i]),
+            "index": index,
+        }
+
+    def world_of(self, index: int):
+        """The semantic map of the world a sample comes from."""
+        return self.shards[self.locate(index)[0]].world
+
+    def sample_name(self, index: int) -> str:
+        w, i = self.locate(index)
+        return f"{self.shards[w].name}/{i:05d}"
+
+    def iter_frames(self, indices: list[int] | None = None) -> Iterator[Any]:
+        """``EvalFrame`` objects for the evaluation harness (all samples by default)."""
+        from mtgnav.evaluation.harness import EvalFrame
+
+        for k in range(len(self)) if indices is None else indices:
+            w, i = self.locate(k)
+            yield EvalFrame(
+                observation=self.observation(k),
+                pose=self.shards[w].sample_pose[i],
+                gt_paths=self.shards[w].gt(i),
+                world=self.shards[w].world,
+                profile=self.profile,
+                frame_id=self.sample_name(k),
+            )
+
+
+def collate(items: list[dict[str, Any]]) -> dict[str, torch.Tensor]:
+    """Stack items into a batch, padding ground-truth paths to the largest G with ``gt_mask``."""
+    g = max(len(it["gt_paths"]) for it in items)
+    t = items[0]["gt_paths"].shape[1]
+    gt = np.zeros((len(items), g, t, 2), np.float32)
+    mask = np.zeros((len(items), g), bool)
+    for b, it in enumerate(items):
+        n = len(it["gt_paths"])
+        gt[b, :n] = it["gt_paths"]
+        mask[b, :n] = True
+    batch = {
+        key: torch.from_numpy(np.stack([it[key] for it in items]))
+        for key in ("ranges", "intensity", "velocities", "dist_field", "pose")
+    }
+    batch["gt_paths"] = torch.from_numpy(gt)
+    batch["gt_mask"] = torch.from_numpy(mask)
+    batch["occlusion"] = torch.tensor([it["occlusion"] for it in items])
+    batch["index"] = torch.tensor([it["index"] for it in items])
+    return batch

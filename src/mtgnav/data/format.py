@@ -1,0 +1,278 @@
+"""The on-disk dataset format: a versioned JSON manifest and one HDF5 shard per world.
+
+Layout of a dataset folder::
+
+    manifest.json            format, version, settings, worlds, splits, counts, checksums
+    worlds/<world>.h5        one shard per world (or per area of a user's map)
+    worlds/<world>.json      sidecar written after its shard: checksum + settings hash
+
+A shard holds the world's semantic map once, every lidar scan once (range images quantised to
+2 mm, intensity as uint8), the odometry stream, and samples that refer to scans and odometry
+readings by index. No pickle anywhere; every file is written atomically, and a shard only
+counts once its sidecar (written after the shard) agrees with its checksum.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from mtgnav._io import atomic_path, atomic_write_json, sha256_file
+from mtgnav.world.grid import SemanticMap
+
+FORMAT = "mtgnav-dataset"
+VERSION = 1
+RANGE_UNIT = 0.002  # [m] per count of the stored uint16 range images (100 m -> 50,000)
+
+
+class DatasetError(ValueError):
+    """A dataset folder is missing, altered or of another format; the message names the file."""
+
+
+@dataclass
+class WorldRecord:
+    """Everything one world contributes: filled by the builder, written by ``write_shard``.
+
+    Shapes: scan_ranges (S, R, W) float32 [m]; scan_intensity (S, R, W) uint8; scan_stamp (S,);
+    scan_pose (S, 3); odom_stamp (M,); odom (M, 2) (v [m/s], w [rad/s]); sample_scans (N, 3)
+    and sample_odom (N, 10) indices, oldest first; sample_pose (N, 3); gt_offsets (N + 1,) into
+    gt_paths (P, 16, 2) robot frame; sample_occlusion (N,) share of ground-truth waypoints the
+    newest scan cannot see; sample_people (N,) pedestrians within 15 m in the field of view.
+    """
+
+    name: str
+    seed: int
+    world: SemanticMap
+    scan_ranges: np.ndarray
+    scan_intensity: np.ndarray
+    scan_stamp: np.ndarray
+    scan_pose: np.ndarray
+    odom_stamp: np.ndarray
+    odom: np.ndarray
+    sample_scans: np.ndarray
+    sample_odom: np.ndarray
+    sample_pose: np.ndarray
+    gt_offsets: np.ndarray
+    gt_paths: np.ndarray
+    sample_occlusion: np.ndarray
+    sample_people: np.ndarray
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.sample_pose)
+
+
+def settings_hash(settings: dict[str, Any]) -> str:
+    """Short stable hash of the generator settings (the config dict)."""
+    blob = json.dumps(settings, sort_keys=True).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def _gz(**kw: Any) -> dict[str, Any]:
+    return {"compression": "gzip", "compression_opts": 4, "shuffle": True, **kw}
+
+
+def write_shard(rec: WorldRecord, path: Path, settings_id: str) -> dict[str, Any]:
+    """Write ``rec`` to ``path`` atomically, then its sidecar; return the manifest entry."""
+    q = np.clip(np.round(rec.scan_ranges / RANGE_UNIT), 0, np.iinfo(np.uint16).max)
+    s, r, w = rec.scan_ranges.shape
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(format=FORMAT, version=VERSION, world=rec.name, seed=rec.seed)
+            g = f.create_group("map")
+            g.create_dataset("classes", data=rec.world.classes, **_gz(chunks=True))
+            g.attrs.update(resolution=rec.world.resolution, origin=np.array(rec.world.origin))
+            g = f.create_group("scans")
+            g.create_dataset("ranges", data=q.astype(np.uint16), **_gz(chunks=(1, r, w)))
+            g.create_dataset("intensity", data=rec.scan_intensity, **_gz(chunks=(1, r, w)))
+            g.create_dataset("stamp", data=rec.scan_stamp)
+            g.create_dataset("pose", data=rec.scan_pose)
+            g.attrs["range_unit"] = RANGE_UNIT
+            g = f.create_group("odom")
+            g.create_dataset("stamp", data=rec.odom_stamp)
+            g.create_dataset("vw", data=rec.odom.astype(np.float32))
+            g = f.create_group("samples")
+            g.create_dataset("scans", data=rec.sample_scans.astype(np.int32))
+            g.create_dataset("odom", data=rec.sample_odom.astype(np.int32))
+            g.create_dataset("pose", data=rec.sample_pose)
+            g.create_dataset("gt_offsets", data=rec.gt_offsets.astype(np.int64))
+            g.create_dataset("gt_paths", data=rec.gt_paths.astype(np.float32))
+            g.create_dataset("occlusion", data=rec.sample_occlusion.astype(np.float32))
+            g.create_dataset("people", data=rec.sample_people.astype(np.int32))
+    entry = {
+        "name": rec.name,
+        "seed": rec.seed,
+        "file": f"worlds/{path.name}",
+        "sha256": sha256_file(path),
+        "bytes": path.stat().st_size,
+        "n_samples": rec.n_samples,
+        "n_scans": int(s),
+        "n_gt_paths": int(len(rec.gt_paths)),
+        "settings": settings_id,
+        "stats": rec.stats,
+    }
+    atomic_write_json(path.with_suffix(".json"), entry)
+    return entry
+
+
+def finished_shard(path: Path, settings_id: str) -> dict[str, Any] | None:
+    """The sidecar entry of a shard that was completely written with these settings, else None.
+
+    Used on resume: a shard without a matching sidecar (killed mid-write, other settings,
+    altered bytes) is rebuilt.
+    """
+    side = path.with_suffix(".json")
+    if not (path.exists() and side.exists()):
+        return None
+    try:
+        entry = json.loads(side.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    if entry.get("settings") != settings_id or entry.get("sha256") != sha256_file(path):
+        return None
+    return entry
+
+
+@dataclass
+class Shard:
+    """A world's shard loaded into memory (arrays as in ``WorldRecord``).
+
+    Range images stay quantised (uint16, ``range_unit`` metres per count) to keep a whole split
+    in memory; ``ranges`` converts the scans that a sample needs.
+    """
+
+    name: str
+    world: SemanticMap
+    scan_ranges_q: np.ndarray
+    range_unit: float
+    scan_intensity: np.ndarray
+    scan_pose: np.ndarray
+    scan_stamp: np.ndarray
+    odom: np.ndarray
+    odom_stamp: np.ndarray
+    sample_scans: np.ndarray
+    sample_odom: np.ndarray
+    sample_pose: np.ndarray
+    gt_offsets: np.ndarray
+    gt_paths: np.ndarray
+    sample_occlusion: np.ndarray
+    sample_people: np.ndarray
+
+    def ranges(self, scans: np.ndarray) -> np.ndarray:
+        """Range images (S, R, W) float32 [m] of the given scan indices."""
+        return self.scan_ranges_q[scans].astype(np.float32) * np.float32(self.range_unit)
+
+    def gt(self, i: int) -> np.ndarray:
+        """Ground-truth paths (G, 16, 2) of sample ``i``."""
+        return self.gt_paths[self.gt_offsets[i] : self.gt_offsets[i + 1]]
+
+
+def read_shard(path: Path) -> Shard:
+    """Load a shard, checking its format; DatasetError names the file on any problem."""
+    try:
+        with h5py.File(path, "r") as f:
+            if f.attrs.get("format") != FORMAT or int(f.attrs.get("version", -1)) != VERSION:
+                raise DatasetError(
+                    f"{path}: not an {FORMAT} v{VERSION} shard "
+                    f"(format={f.attrs.get('format')!r}, version={f.attrs.get('version')!r})"
+                )
+            m = f["map"]
+            world = SemanticMap(
+                m["classes"][()],
+                float(m.attrs["resolution"]),
+                tuple(m.attrs["origin"]),
+                str(f.attrs["world"]),
+            )
+            sc, od, sa = f["scans"], f["odom"], f["samples"]
+            unit = float(sc.attrs["range_unit"])
+            return Shard(
+                name=str(f.attrs["world"]),
+                world=world,
+                scan_ranges_q=sc["ranges"][()],
+                range_unit=unit,
+                scan_intensity=sc["intensity"][()],
+                scan_pose=sc["pose"][()],
+                scan_stamp=sc["stamp"][()],
+                odom=od["vw"][()],
+                odom_stamp=od["stamp"][()],
+                sample_scans=sa["scans"][()],
+                sample_odom=sa["odom"][()],
+                sample_pose=sa["pose"][()],
+                gt_offsets=sa["gt_offsets"][()],
+                gt_paths=sa["gt_paths"][()],
+                sample_occlusion=sa["occlusion"][()],
+                sample_people=sa["people"][()],
+            )
+    except DatasetError:
+        raise
+    except (OSError, KeyError) as e:
+        raise DatasetError(f"{path}: unreadable or incomplete shard ({e})") from e
+
+
+def read_manifest(root: Path) -> dict[str, Any]:
+    """Load and check ``root/manifest.json``; DatasetError on a missing or foreign manifest."""
+    path = Path(root) / "manifest.json"
+    if not path.exists():
+        raise DatasetError(f"{path}: no manifest; is {root} an mtgnav dataset folder?")
+    try:
+        man = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise DatasetError(f"{path}: not valid JSON ({e})") from e
+    if man.get("format") != FORMAT:
+        raise DatasetError(f"{path}: format {man.get('format')!r} is not {FORMAT!r}")
+    if man.get("version") != VERSION:
+        raise DatasetError(
+            f"{path}: format version {man.get('version')!r} is not supported "
+            f"(this mtgnav reads version {VERSION})"
+        )
+    return man
+
+
+def manifest_id(man: dict[str, Any]) -> str:
+    """Identifier of a dataset: hash of its manifest's settings and shard checksums."""
+    blob = json.dumps(
+        {"settings": man["settings"], "worlds": [(w["name"], w["sha256"]) for w in man["worlds"]]},
+        sort_keys=True,
+    ).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def verify_shard(root: Path, entry: dict[str, Any]) -> Path:
+    """Path of a manifest entry's shard after checking it exists and its checksum matches."""
+    path = Path(root) / entry["file"]
+    if not path.exists():
+        raise DatasetError(f"{path}: shard of world {entry['name']!r} is missing")
+    if sha256_file(path) != entry["sha256"]:
+        raise DatasetError(
+            f"{path}: checksum differs from the manifest; the shard was altered or corrupted"
+        )
+    return path
+
+
+def split_worlds(names: list[str], fractions: tuple[float, float, float], seed: int):
+    """Assign world names to train/val/test (disjoint by world), shuffled by ``seed``.
+
+    With three or more worlds every split gets at least one.
+    """
+    names = sorted(names)
+    order = np.random.default_rng(seed).permutation(len(names))
+    n = len(names)
+    n_val = round(n * fractions[1])
+    n_test = round(n * fractions[2])
+    if n >= 3:
+        n_val, n_test = max(n_val, 1), max(n_test, 1)
+    n_val = min(n_val, max(n - 1, 0))
+    n_test = min(n_test, max(n - 1 - n_val, 0))
+    shuffled = [names[i] for i in order]
+    return {
+        "test": sorted(shuffled[:n_test]),
+        "val": sorted(shuffled[n_test : n_test + n_val]),
+        "train": sorted(shuffled[n_test + n_val :]),
+    }

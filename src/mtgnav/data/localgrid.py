@@ -1,0 +1,52 @@
+"""Robot-centred, heading-aligned crops of a world's traversability, for losses and figures.
+
+The grid is defined in the robot frame: row ``i`` holds forward distance
+``x = x_range[0] + (i + 0.5) * resolution`` and column ``j`` holds lateral offset
+``y = y_range[0] + (j + 0.5) * resolution`` (y to the left). A model's traversability loss
+samples the distance field of this grid at its waypoints (see ``models.losses``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mtgnav.world.grid import SemanticMap, local_grid_points, sample_field
+
+
+@dataclass(frozen=True)
+class LocalGridConfig:
+    """Extent and resolution of the local grid (robot frame) [m]."""
+
+    x_range: tuple[float, float] = (-10.0, 30.0)
+    y_range: tuple[float, float] = (-20.0, 20.0)
+    resolution: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.resolution <= 0:
+            raise ValueError(f"local grid resolution must be positive, got {self.resolution}")
+        for name, (lo, hi) in (("x_range", self.x_range), ("y_range", self.y_range)):
+            if not hi > lo:
+                raise ValueError(f"local grid {name} must be increasing, got {(lo, hi)}")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(H, W) = (rows along x, columns along y)."""
+        nx = int(round((self.x_range[1] - self.x_range[0]) / self.resolution))
+        ny = int(round((self.y_range[1] - self.y_range[0]) / self.resolution))
+        return nx, ny
+
+
+def crop_distance_field(
+    m: SemanticMap, pose: np.ndarray, grid: LocalGridConfig, profile: str = "sidewalk"
+) -> np.ndarray:
+    """(H, W) float32 distance [m] to the nearest non-traversable cell, on the local grid."""
+    pts = local_grid_points(pose, grid.x_range, grid.y_range, grid.resolution)
+    return sample_field(m, m.distance_field(profile), pts, outside=0.0).astype(np.float32)
+
+
+def crop_classes(m: SemanticMap, pose: np.ndarray, grid: LocalGridConfig) -> np.ndarray:
+    """(H, W) uint8 class of the map cell under each local-grid cell centre (nearest)."""
+    pts = local_grid_points(pose, grid.x_range, grid.y_range, grid.resolution)
+    return m.lookup(pts)

@@ -1,0 +1,312 @@
+"""Ground-truth trajectories: the paper's grid-search paths to every traversable direction ahead.
+
+Per frame, one single-source Dijkstra from the robot over a local crop of the inflated,
+clearance-weighted costmap serves all targets. Candidate targets are the reachable cells at
+distance ``distance`` (to ``distance + target_band``) from the robot within the field of view;
+per angular bin of ``target_spacing_deg`` the cell with the most clearance is kept (nearest to
+``distance`` on ties). Each target's tree path is smoothed, truncated to ``path_length`` of arc
+length and resampled to ``n_waypoints``; the raw set is then reduced to a minimal covering set
+under the average Hausdorff distance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from mtgnav.config import ConfigError
+from mtgnav.groundtruth.planner import build_costmap, dijkstra, nearest_free, trace_path
+from mtgnav.world.classes import PROFILES
+from mtgnav.world.grid import SemanticMap, to_robot_frame
+
+
+@dataclass
+class GroundTruthConfig:
+    """Ground-truth generation settings (lengths [m], angles [deg])."""
+
+    distance: float = 15.0  # D: targets lie at this distance from the robot
+    fov_deg: float = 120.0  # targets within +-fov/2 of the heading
+    n_waypoints: int = 16
+    path_length: float = 15.0  # arc length covered by the waypoints
+    robot_radius: float = 0.3  # footprint inflation
+    clearance_scale: float = 1.0  # c: clearance below which steps cost more
+    clearance_weight: float = 2.0  # w: step cost multiplier 1 + w * max(0, (c - d) / c)
+    planning_resolution: float = 0.2  # a multiple of the map resolution
+    crop_size: float = 60.0  # side of the square search window around the robot
+    target_spacing_deg: float = 2.0  # angular bin width of candidate targets
+    target_band: float = 1.0  # targets lie at distance in [D, D + band]
+    max_detour: float = 2.0  # keep targets whose path length <= max_detour * D
+    merge_threshold: float = 1.5  # paths closer than this (average Hausdorff) merge
+    start_radius: float = 1.0  # a blocked robot starts from the nearest free cell this close
+    smooth_window: float = 0.4  # half width of the moving average over the grid path
+    smooth_iterations: int = 2
+    profile: str = "sidewalk"
+
+    def __post_init__(self) -> None:
+        positive = (
+            "distance",
+            "fov_deg",
+            "path_length",
+            "clearance_scale",
+            "planning_resolution",
+            "crop_size",
+            "target_spacing_deg",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"GroundTruthConfig.{name} must be > 0, got {getattr(self, name)}")
+        nonneg = (
+            "robot_radius",
+            "clearance_weight",
+            "target_band",
+            "merge_threshold",
+            "start_radius",
+            "smooth_window",
+        )
+        for name in nonneg:
+            if not getattr(self, name) >= 0:
+                raise ConfigError(
+                    f"GroundTruthConfig.{name} must be >= 0, got {getattr(self, name)}"
+                )
+        if self.fov_deg > 360:
+            raise ConfigError(f"GroundTruthConfig.fov_deg must be <= 360, got {self.fov_deg}")
+        if self.n_waypoints < 2:
+            raise ConfigError(f"GroundTruthConfig.n_waypoints must be >= 2, got {self.n_waypoints}")
+        if self.smooth_iterations < 0:
+            raise ConfigError("GroundTruthConfig.smooth_iterations must be >= 0")
+        if self.max_detour < 1:
+            raise ConfigError(f"GroundTruthConfig.max_detour must be >= 1, got {self.max_detour}")
+        if self.crop_size < 2 * (self.distance + self.target_band):
+            raise ConfigError(
+                f"GroundTruthConfig.crop_size {self.crop_size} m must cover the targets: "
+                f">= 2 * (distance + target_band) = {2 * (self.distance + self.target_band)} m"
+            )
+        if self.profile not in PROFILES:
+            raise ConfigError(
+                f"GroundTruthConfig.profile {self.profile!r} is unknown; choose one of "
+                f"{sorted(PROFILES)}"
+            )
+
+
+@dataclass
+class GroundTruth:
+    """Ground-truth trajectories of one frame, robot frame [m].
+
+    Attributes:
+        paths: (G, T, 2) float32 minimal covering set of ``raw_paths``, ordered by target angle
+            (right to left).
+        raw_paths: (N, T, 2) float32 one path per target. Waypoint i lies at arc length
+            (i + 1) * L / T from the robot; the origin itself is excluded.
+        targets: (N, 2) float32 target positions, ordered by angle (right to left).
+        selected: (G,) int64 index into ``raw_paths`` of each path in ``paths``.
+    """
+
+    paths: np.ndarray
+    raw_paths: np.ndarray
+    targets: np.ndarray
+    selected: np.ndarray
+
+    @property
+    def reachable(self) -> bool:
+        """True when at least one target was reached (G > 0)."""
+        return len(self.paths) > 0
+
+    @staticmethod
+    def empty(n_waypoints: int) -> GroundTruth:
+        return GroundTruth(
+            np.zeros((0, n_waypoints, 2), np.float32),
+            np.zeros((0, n_waypoints, 2), np.float32),
+            np.zeros((0, 2), np.float32),
+            np.zeros(0, np.int64),
+        )
+
+
+@numba.njit(cache=True)
+def smooth_polyline(pts: np.ndarray, half_window: int, iterations: int) -> np.ndarray:
+    """Moving average (K, 2) -> (K, 2) over +-half_window points; both ends stay fixed.
+
+    The window shrinks symmetrically near the ends. Removes the 8-connected grid staircase
+    without pulling the path into corners the way string pulling would.
+    """
+    out = pts.astype(np.float64)
+    k = out.shape[0]
+    for _ in range(iterations):
+        cs = np.zeros((k + 1, 2))
+        for i in range(k):
+            cs[i + 1] = cs[i] + out[i]
+        nxt = out.copy()
+        for i in range(1, k - 1):
+            h = min(half_window, i, k - 1 - i)
+            nxt[i] = (cs[i + h + 1] - cs[i - h]) / (2 * h + 1)
+        out = nxt
+    return out
+
+
+@numba.njit(cache=True)
+def resample_polyline(pts: np.ndarray, length: float, n: int) -> np.ndarray:
+    """Resample a polyline (K, 2) from pts[0] to n points (n, 2) equally spaced by arc length.
+
+    Point i lies at arc length (i + 1) * L / n with L = min(length, polyline length): the start
+    is excluded and the last point ends the truncated path.
+    """
+    k = pts.shape[0]
+    s = np.zeros(k)
+    for i in range(1, k):
+        s[i] = s[i - 1] + math.hypot(pts[i, 0] - pts[i - 1, 0], pts[i, 1] - pts[i - 1, 1])
+    total = min(length, s[k - 1])
+    q = (np.arange(1, n + 1) * (total / n)).astype(np.float64)
+    out = np.empty((n, 2))
+    out[:, 0] = np.interp(q, s, pts[:, 0])
+    out[:, 1] = np.interp(q, s, pts[:, 1])
+    return out
+
+
+@numba.njit(cache=True)
+def _tree_paths(parent, targets, origin, skip_start, half_window, iterations, length, n):
+    """Smoothed, resampled tree paths (N, n, 2) in continuous (row, col) from ``origin``."""
+    out = np.empty((targets.shape[0], n, 2))
+    for t in range(targets.shape[0]):
+        cells = trace_path(parent, targets[t, 0], targets[t, 1])
+        first = 1 if skip_start else 0
+        pts = np.empty((cells.shape[0] - first + 1, 2))
+        pts[0] = origin
+        for i in range(first, cells.shape[0]):
+            pts[i - first + 1, 0] = cells[i, 0] + 0.5
+            pts[i - first + 1, 1] = cells[i, 1] + 0.5
+        out[t] = resample_polyline(smooth_polyline(pts, half_window, iterations), length, n)
+    return out
+
+
+def average_hausdorff(a: np.ndarray, b: np.ndarray) -> float:
+    """Average Hausdorff distance [m] between point sets a (T, 2) and b (S, 2).
+
+    d_h(a, b) = (mean_i min_j |a_i - b_j| + mean_j min_i |a_i - b_j|) / 2.
+    """
+    d = np.linalg.norm(np.asarray(a)[:, None, :] - np.asarray(b)[None, :, :], axis=-1)
+    return float(0.5 * (d.min(axis=1).mean() + d.min(axis=0).mean()))
+
+
+def pairwise_average_hausdorff(paths: np.ndarray) -> np.ndarray:
+    """Average Hausdorff distances (N, N) [m] between all pairs of paths (N, T, 2)."""
+    p = np.asarray(paths, dtype=np.float64)
+    d = np.linalg.norm(p[:, None, :, None, :] - p[None, :, None, :, :], axis=-1)  # (N,N,T,T)
+    directed = d.min(axis=3).mean(axis=2)  # [i, j]: mean over i's points of nearest in j
+    return 0.5 * (directed + directed.T)
+
+
+def reduce_paths(paths: np.ndarray, threshold: float) -> np.ndarray:
+    """Indices (G,) ascending of a minimal covering subset of paths (N, T, 2), greedy set cover.
+
+    Path i covers path j when their average Hausdorff distance is <= ``threshold``. Repeatedly
+    pick the path that covers the most not-yet-covered paths; ties go to the most central one,
+    i.e. the smallest summed distance to the paths it newly covers (the medoid of its group),
+    then to the lower index. Every path ends up within ``threshold`` of a selected one.
+    """
+    n = len(paths)
+    if n == 0:
+        return np.zeros(0, np.int64)
+    dist = pairwise_average_hausdorff(paths)
+    covers = dist <= threshold
+    uncovered = np.ones(n, dtype=bool)
+    chosen = []
+    while uncovered.any():
+        gain_mask = covers & uncovered[None, :]
+        gain = gain_mask.sum(axis=1)
+        spread = np.where(gain_mask, dist, 0.0).sum(axis=1)
+        best = np.flatnonzero(gain == gain.max())
+        i = int(best[np.argmin(spread[best])])
+        chosen.append(i)
+        uncovered &= ~covers[i]
+    return np.sort(np.array(chosen, dtype=np.int64))
+
+
+class GroundTruthPlanner:
+    """Ground-truth trajectories for robot poses in one world (costmap precomputed once)."""
+
+    def __init__(self, m: SemanticMap, cfg: GroundTruthConfig | None = None) -> None:
+        self.cfg = cfg or GroundTruthConfig()
+        self.map = m
+        c = self.cfg
+        self.costmap = build_costmap(
+            m,
+            c.profile,
+            c.robot_radius,
+            c.planning_resolution,
+            c.clearance_scale,
+            c.clearance_weight,
+        )
+        # Any path no longer than max_detour * D costs at most (1 + w) times its length.
+        self._max_cost = c.max_detour * c.distance * (1.0 + c.clearance_weight)
+
+    def plan(self, pose: np.ndarray) -> GroundTruth:
+        """Ground truth for the robot at map-frame ``pose`` = (x, y, yaw); G = 0 if unreachable."""
+        c = self.cfg
+        cm = self.costmap
+        res = cm.resolution
+        pose = np.asarray(pose, dtype=np.float64)
+        rc = cm.world_to_cell(pose[:2])
+        h, w = cm.cost.shape
+        half = int(np.ceil(c.crop_size / (2 * res)))
+        r, col = int(np.floor(rc[0])), int(np.floor(rc[1]))
+        r0, r1 = max(r - half, 0), min(r + half + 1, h)
+        c0, c1 = max(col - half, 0), min(col + half + 1, w)
+        if r1 - r0 < 2 or c1 - c0 < 2:
+            return GroundTruth.empty(c.n_waypoints)
+        cost = np.ascontiguousarray(cm.cost[r0:r1, c0:c1])
+        local = rc - np.array([r0, c0])
+        start = nearest_free(np.isfinite(cost), local, c.start_radius / res)
+        if start is None:
+            return GroundTruth.empty(c.n_waypoints)
+        search = dijkstra(cost, start, res, self._max_cost)
+        cells = self._targets(search.length, cm.clearance[r0:r1, c0:c1], local, pose[2])
+        if len(cells) == 0:
+            return GroundTruth.empty(c.n_waypoints)
+        skip_start = start == (int(np.floor(local[0])), int(np.floor(local[1])))
+        rc_paths = _tree_paths(
+            search.parent,
+            cells,
+            local,
+            skip_start,
+            int(round(c.smooth_window / res)),
+            c.smooth_iterations,
+            c.path_length / res,
+            c.n_waypoints,
+        )
+        offset = np.array([r0, c0], dtype=np.float64)
+        raw = to_robot_frame(cm.cell_to_world(rc_paths + offset), pose).astype(np.float32)
+        targets = to_robot_frame(cm.cell_to_world(cells + 0.5 + offset), pose).astype(np.float32)
+        selected = reduce_paths(raw, c.merge_threshold)
+        return GroundTruth(raw[selected], raw, targets, selected)
+
+    def _targets(self, length, clearance, local, yaw) -> np.ndarray:
+        """Target cells (N, 2) int64 in the crop, one per angular bin, ordered right to left."""
+        c = self.cfg
+        res = self.costmap.resolution
+        rmax = (c.distance + c.target_band) / res
+        h, w = length.shape
+        r0, r1 = max(int(local[0] - rmax) - 1, 0), min(int(local[0] + rmax) + 2, h)
+        c0, c1 = max(int(local[1] - rmax) - 1, 0), min(int(local[1] + rmax) + 2, w)
+        rows, cols = np.mgrid[r0:r1, c0:c1]
+        dy = (rows + 0.5 - local[0]) * res
+        dx = (cols + 0.5 - local[1]) * res
+        fx = np.cos(yaw) * dx + np.sin(yaw) * dy
+        fy = -np.sin(yaw) * dx + np.cos(yaw) * dy
+        dist = np.hypot(fx, fy)
+        ang = np.degrees(np.arctan2(fy, fx))
+        geo = length[r0:r1, c0:c1]
+        ok = (
+            (dist >= c.distance)
+            & (dist <= c.distance + c.target_band)
+            & (np.abs(ang) <= c.fov_deg / 2 + 1e-9)
+            & (geo <= c.max_detour * c.distance)
+        )
+        if not ok.any():
+            return np.zeros((0, 2), np.int64)
+        bins = np.round((ang[ok] + c.fov_deg / 2) / c.target_spacing_deg).astype(np.int64)
+        order = np.lexsort((dist[ok], -clearance[r0:r1, c0:c1][ok], bins))
+        _, first = np.unique(bins[order], return_index=True)
+        pick = order[first]
+        return np.stack([rows[ok][pick], cols[ok][pick]], axis=1).astype(np.int64)

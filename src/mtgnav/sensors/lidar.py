@@ -1,0 +1,400 @@
+"""A simulated Velodyne VLP-16: organised range and intensity images raycast into a ``Scene``.
+
+All rings of one column share the column's horizontal direction, so each column is one 2D DDA
+walk over the scene's cells (coarse blocks first, skipped while the lowest unfinished ring
+passes above them), testing every ring against the cell's ground, solid column and canopy slab
+with exact entry and exit distances. People are vertical cylinders intersected analytically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from mtgnav.config import ConfigError
+from mtgnav.sensors.scan import LidarGeometry, Scan
+from mtgnav.world.scene import Scene
+
+_BIG = 1e30  # "no hit" distance; fastmath assumes no infinities
+
+
+@dataclass
+class LidarConfig:
+    """Beam layout and error model of the lidar (defaults: Velodyne VLP-16).
+
+    Columns are centred on straight ahead: azimuth_j = -hfov/2 + (j + 0.5) * resolution.
+    Intensity = reflectivity * (1 - incidence_weight * (1 - cos incidence))
+    * (1 - range_falloff * range / max_range) + noise.
+    """
+
+    n_rings: int = 16
+    elevation_min_deg: float = -15.0
+    elevation_max_deg: float = 15.0
+    azimuth_resolution_deg: float = 0.2
+    hfov_deg: float = 360.0
+    max_range: float = 100.0  # [m]
+    min_range: float = 0.4  # [m]
+    range_noise_std: float = 0.015  # [m]
+    dropout: float = 0.005  # share of returns randomly lost
+    mount_height: float = 0.6  # sensor above the ground under the robot [m]
+    intensity_noise_std: float = 2.0
+    incidence_weight: float = 0.5
+    range_falloff: float = 0.2
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n_rings, bool) or not isinstance(self.n_rings, int | np.integer):
+            raise ConfigError(f"n_rings must be an integer, got {self.n_rings!r}")
+        if self.n_rings < 1:
+            raise ConfigError(f"n_rings must be >= 1, got {self.n_rings}")
+        lo, hi = self.elevation_min_deg, self.elevation_max_deg
+        if not (-90 < lo <= hi < 90):
+            raise ConfigError(
+                f"elevations must satisfy -90 < min <= max < 90 [deg], got {lo}, {hi}"
+            )
+        if (self.n_rings == 1) != (lo == hi):
+            raise ConfigError(
+                f"elevation_min_deg == elevation_max_deg exactly when n_rings == 1, got "
+                f"{lo}, {hi} with {self.n_rings} rings"
+            )
+        if not (0 < self.hfov_deg <= 360):
+            raise ConfigError(f"hfov_deg must lie in (0, 360], got {self.hfov_deg}")
+        if not (0 < self.azimuth_resolution_deg <= self.hfov_deg):
+            raise ConfigError(
+                f"azimuth_resolution_deg must lie in (0, hfov_deg], got "
+                f"{self.azimuth_resolution_deg}"
+            )
+        cols = self.hfov_deg / self.azimuth_resolution_deg
+        if abs(cols - round(cols)) > 1e-6:
+            raise ConfigError(
+                f"hfov_deg ({self.hfov_deg}) must be a multiple of azimuth_resolution_deg "
+                f"({self.azimuth_resolution_deg})"
+            )
+        if not (0 <= self.min_range < self.max_range < 1e4):
+            raise ConfigError(
+                f"ranges must satisfy 0 <= min_range < max_range [m], got "
+                f"{self.min_range}, {self.max_range}"
+            )
+        for name in ("range_noise_std", "intensity_noise_std"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ConfigError(f"{name} must be finite and >= 0, got {v}")
+        if not (0 <= self.dropout < 1):
+            raise ConfigError(f"dropout must lie in [0, 1), got {self.dropout}")
+        if not (0 < self.mount_height < 100):
+            raise ConfigError(f"mount_height must be positive [m], got {self.mount_height}")
+        if not (0 <= self.incidence_weight <= 1):
+            raise ConfigError(f"incidence_weight must lie in [0, 1], got {self.incidence_weight}")
+        if not (0 <= self.range_falloff < 1):
+            raise ConfigError(f"range_falloff must lie in [0, 1), got {self.range_falloff}")
+
+    @property
+    def n_columns(self) -> int:
+        return round(self.hfov_deg / self.azimuth_resolution_deg)
+
+    def geometry(self) -> LidarGeometry:
+        """Beam directions: R ascending elevations and W azimuths [rad]."""
+        el = np.linspace(self.elevation_min_deg, self.elevation_max_deg, self.n_rings)
+        res = self.azimuth_resolution_deg
+        az = -self.hfov_deg / 2 + (np.arange(self.n_columns) + 0.5) * res
+        return LidarGeometry(np.deg2rad(el), np.deg2rad(az))
+
+
+class Lidar:
+    """Scans a ``Scene`` from a robot pose."""
+
+    def __init__(self, cfg: LidarConfig | None = None) -> None:
+        self.cfg = cfg or LidarConfig()
+        self.geometry = self.cfg.geometry()
+        el = self.geometry.elevations
+        self._tan, self._cos, self._sin = np.tan(el), np.cos(el), np.sin(el)
+
+    def scan(
+        self,
+        scene: Scene,
+        pose: np.ndarray,
+        people: np.ndarray | None = None,
+        rng: np.random.Generator | None = None,
+        stamp: float = 0.0,
+    ) -> Scan:
+        """One sweep from ``pose`` = (x, y, yaw) in the map frame.
+
+        The sensor sits ``mount_height`` above the ground under the robot, heading ``yaw``.
+        ``people``: (P, 4) map-frame cylinders (x, y, radius, height [m]) standing on the ground.
+        Ranges are 0 where a beam gives no return (nothing hit within max_range, off the map,
+        closer than min_range, or dropped out). ``rng`` draws all noise; None means unseeded.
+        """
+        cfg = self.cfg
+        rng = rng if rng is not None else np.random.default_rng()
+        x, y, yaw = (float(v) for v in pose)
+        sz = float(scene.ground_at(np.array([x, y]))) + cfg.mount_height
+        cyl = self._cylinders(scene, people)
+        r, w = self.geometry.shape
+        dist = np.empty((r, w), dtype=np.float32)
+        refl = np.empty((r, w), dtype=np.float32)
+        cosi = np.empty((r, w), dtype=np.float32)
+        _cast(
+            scene.ground_z, scene.solid_top, scene.canopy_bottom, scene.canopy_top, scene.top,
+            scene.ground_refl, scene.solid_refl, scene.canopy_refl, scene.block_max,
+            scene.block, scene.resolution, scene.origin[0], scene.origin[1], scene.max_height,
+            x, y, sz, self.geometry.azimuths + yaw, self._tan, self._cos, self._sin,
+            cfg.max_range, cyl, scene.person_refl, dist, refl, cosi,
+        )  # fmt: skip
+        noisy = dist + rng.normal(0.0, cfg.range_noise_std, (r, w)) if cfg.range_noise_std else dist
+        keep = (dist > 0) & (noisy >= cfg.min_range) & (noisy <= cfg.max_range)
+        keep &= rng.random((r, w)) >= cfg.dropout
+        incidence = 1 - cfg.incidence_weight * (1 - cosi)
+        gain = incidence * (1 - cfg.range_falloff * dist / cfg.max_range)
+        inten = refl * gain + rng.normal(0.0, cfg.intensity_noise_std, (r, w))
+        inten = np.clip(np.rint(inten), 1, 255)
+        return Scan(
+            ranges=np.where(keep, noisy, 0).astype(np.float32),
+            intensity=np.where(keep, inten, 0).astype(np.uint8),
+            geometry=self.geometry,
+            stamp=stamp,
+        )
+
+    @staticmethod
+    def _cylinders(scene: Scene, people: np.ndarray | None) -> np.ndarray:
+        """(P, 4) people -> (P, 5) x, y, radius, z bottom, z top [m], standing on the ground."""
+        if people is None or np.size(people) == 0:
+            return np.zeros((0, 5), dtype=np.float64)
+        p = np.asarray(people, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 4 or not np.all(np.isfinite(p)) or np.any(p[:, 2:] <= 0):
+            raise ValueError(
+                f"people must be a (P, 4) array of finite (x, y, radius > 0, height > 0), "
+                f"got shape {p.shape}"
+            )
+        zb = scene.ground_at(p[:, :2])
+        return np.ascontiguousarray(np.column_stack([p[:, :3], zb, zb + p[:, 3]]))
+
+
+@njit(parallel=True, cache=True, fastmath=True)
+def _cast(
+    ground, solid, cbot, ctop, top, grefl, srefl, crefl, block_max, block, res, ox, oy, zmax,
+    sx, sy, sz, heading, tan_el, cos_el, sin_el, max_range, cyl, cyl_refl, dist, refl, cosi,
+):  # fmt: skip
+    """Raycast every column (prange); fills dist (range [m], 0 if none), refl and cosi (R, W)."""
+    n_rings = tan_el.shape[0]
+    s_lim = max_range * cos_el.max()
+    for j in prange(heading.shape[0]):
+        cx = np.cos(heading[j])
+        cy = np.sin(heading[j])
+        hit_s = np.full(n_rings, _BIG)
+        hit_r = np.zeros(n_rings)
+        hit_c = np.ones(n_rings)
+        _trace(
+            ground, solid, cbot, ctop, top, grefl, srefl, crefl, block_max, block, res, ox, oy,
+            zmax, sx, sy, sz, cx, cy, tan_el, cos_el, sin_el, s_lim, hit_s, hit_r, hit_c,
+        )  # fmt: skip
+        _hit_cylinders(cyl, cyl_refl, sx, sy, sz, cx, cy, tan_el, cos_el, sin_el, hit_s, hit_r,
+                       hit_c)  # fmt: skip
+        for i in range(n_rings):
+            t = hit_s[i] / cos_el[i]
+            if hit_s[i] < _BIG and t <= max_range:
+                dist[i, j] = t
+                refl[i, j] = hit_r[i]
+                cosi[i, j] = hit_c[i]
+            else:
+                dist[i, j] = 0.0
+                refl[i, j] = 0.0
+                cosi[i, j] = 1.0
+
+
+@njit(cache=True, fastmath=True)
+def _trace(
+    ground, solid, cbot, ctop, top, grefl, srefl, crefl, block_max, block, res, ox, oy, zmax,
+    sx, sy, sz, cx, cy, tan_el, cos_el, sin_el, s_lim, hit_s, hit_r, hit_c,
+):  # fmt: skip
+    """Walk one column's horizontal line (unit (cx, cy)) through the grid, coarse blocks first.
+
+    Distances s are horizontal [m]; ring i is at z = sz + tan_el[i] * s. Fills the nearest map
+    hit of each ring into hit_s (horizontal distance), hit_r (reflectivity), hit_c (cosine of
+    incidence); rings without a hit keep hit_s = _BIG.
+    """
+    n_rings = tan_el.shape[0]
+    h, w = top.shape
+    hb, wb = block_max.shape
+    pu = (sx - ox) / res  # continuous column / row coordinates of the sensor
+    pv = (sy - oy) / res
+    du = cx / res
+    dv = cy / res
+    # clip the walk to the map rectangle [0, w] x [0, h]
+    s0 = 0.0
+    s_end = s_lim
+    axis = -1  # axis of the cell face the walk entered through (0: x face, 1: y face)
+    if du > 1e-12 or du < -1e-12:
+        a = -pu / du
+        b = (w - pu) / du
+        if a > b:
+            a, b = b, a
+        if a > s0:
+            s0 = a
+            axis = 0
+        s_end = min(s_end, b)
+    elif pu < 0 or pu >= w:
+        return
+    if dv > 1e-12 or dv < -1e-12:
+        a = -pv / dv
+        b = (h - pv) / dv
+        if a > b:
+            a, b = b, a
+        if a > s0:
+            s0 = a
+            axis = 1
+        s_end = min(s_end, b)
+    elif pv < 0 or pv >= h:
+        return
+    if s_end <= s0:
+        return
+    inv_du = 1.0 / du if du != 0.0 else 0.0
+    inv_dv = 1.0 / dv if dv != 0.0 else 0.0
+    step_u = 1 if du > 0 else -1
+    step_v = 1 if dv > 0 else -1
+    off_u = 1 if du > 0 else 0
+    off_v = 1 if dv > 0 else 0
+    col = min(max(int(np.floor(pu + s0 * du)), 0), w - 1)
+    row = min(max(int(np.floor(pv + s0 * dv)), 0), h - 1)
+    bj = col // block
+    bi = row // block
+    done = np.zeros(n_rings, dtype=np.bool_)
+    lo = 0  # lowest unfinished ring
+    s = s0
+    while True:
+        sbu = ((bj + off_u) * block - pu) * inv_du if du != 0.0 else _BIG
+        sbv = ((bi + off_v) * block - pv) * inv_dv if dv != 0.0 else _BIG
+        sb1 = min(sbu, sbv, s_end)
+        k = tan_el[lo]
+        zlow = sz + k * (sb1 if k < 0 else s)
+        if zlow <= block_max[bi, bj]:
+            c_lo = bj * block
+            c_hi = min(c_lo + block, w) - 1
+            r_lo = bi * block
+            r_hi = min(r_lo + block, h) - 1
+            col = min(max(int(np.floor(pu + s * du)), c_lo), c_hi)
+            row = min(max(int(np.floor(pv + s * dv)), r_lo), r_hi)
+            sc = s
+            ax = axis
+            while True:
+                scu = ((col + off_u) - pu) * inv_du if du != 0.0 else _BIG
+                scv = ((row + off_v) - pv) * inv_dv if dv != 0.0 else _BIG
+                sc1 = min(scu, scv, sb1)
+                t_cell = top[row, col]
+                i = lo
+                while i < n_rings:
+                    if done[i]:
+                        i += 1
+                        continue
+                    k = tan_el[i]
+                    z0 = sz + k * sc
+                    z1 = sz + k * sc1
+                    if min(z0, z1) > t_cell:
+                        break  # rings are sorted by elevation: higher ones pass too
+                    g = ground[row, col]
+                    st = solid[row, col]
+                    col_top = max(g, st)
+                    best = _BIG
+                    face = 0  # 1: side of the column, 2: top of the column, 3: canopy
+                    if z0 < col_top:
+                        best = sc
+                        face = 1
+                    elif k < 0 and z1 < col_top:
+                        best = (col_top - sz) / k
+                        face = 2
+                    cb = cbot[row, col]
+                    ct = ctop[row, col]
+                    if ct > cb:
+                        sh = _BIG
+                        if cb <= z0 <= ct:
+                            sh = sc
+                        elif z0 > ct and k < 0 and z1 < ct:
+                            sh = (ct - sz) / k
+                        elif z0 < cb and k > 0 and z1 > cb:
+                            sh = (cb - sz) / k
+                        if sh < best:
+                            best = sh
+                            face = 3
+                    if face:
+                        done[i] = True
+                        hit_s[i] = best
+                        if face == 3:
+                            hit_r[i] = crefl[row, col]
+                            hit_c[i] = 1.0  # foliage scatters diffusely
+                        else:
+                            hit_r[i] = srefl[row, col] if st > g else grefl[row, col]
+                            if face == 2:
+                                hit_c[i] = abs(sin_el[i])
+                            elif ax == 0:
+                                hit_c[i] = cos_el[i] * abs(cx)
+                            elif ax == 1:
+                                hit_c[i] = cos_el[i] * abs(cy)
+                        while lo < n_rings and done[lo]:
+                            lo += 1
+                    i += 1
+                if lo >= n_rings or sc1 >= sb1:
+                    break
+                if scu < scv:
+                    col += step_u
+                    sc = scu
+                    ax = 0
+                else:
+                    row += step_v
+                    sc = scv
+                    ax = 1
+                if col < c_lo or col > c_hi or row < r_lo or row > r_hi:
+                    break
+            if lo >= n_rings:
+                return
+        if sb1 >= s_end:
+            return
+        if sbu < sbv:
+            bj += step_u
+            s = sbu
+            axis = 0
+        else:
+            bi += step_v
+            s = sbv
+            axis = 1
+        if bj < 0 or bj >= wb or bi < 0 or bi >= hb:
+            return
+        k = tan_el[lo]
+        if k >= 0 and sz + k * s > zmax:
+            return  # every unfinished ring now climbs above the highest surface
+
+
+@njit(cache=True, fastmath=True)
+def _hit_cylinders(cyl, cyl_refl, sx, sy, sz, cx, cy, tan_el, cos_el, sin_el, hit_s, hit_r,
+                   hit_c):  # fmt: skip
+    """Replace each ring's hit by the nearest hit on the cylinders (P, 5) when that is nearer."""
+    for p in range(cyl.shape[0]):
+        wx = sx - cyl[p, 0]
+        wy = sy - cyl[p, 1]
+        rad = cyl[p, 2]
+        b = cx * wx + cy * wy
+        disc = b * b - (wx * wx + wy * wy - rad * rad)
+        if disc <= 0.0:
+            continue
+        sq = np.sqrt(disc)
+        s_in = -b - sq
+        s_out = -b + sq
+        if s_in <= 0.0:
+            continue  # the sensor is inside or past the cylinder
+        zb = cyl[p, 3]
+        zt = cyl[p, 4]
+        cos_side = abs(cx * (wx + s_in * cx) + cy * (wy + s_in * cy)) / rad
+        for i in range(tan_el.shape[0]):
+            k = tan_el[i]
+            z_in = sz + k * s_in
+            s = _BIG
+            c = 1.0
+            if zb <= z_in <= zt:
+                s = s_in
+                c = cos_el[i] * cos_side
+            elif z_in > zt and k < 0 and sz + k * s_out < zt:
+                s = (zt - sz) / k
+                c = abs(sin_el[i])
+            if s < hit_s[i]:
+                hit_s[i] = s
+                hit_r[i] = cyl_refl
+                hit_c[i] = c

@@ -1,0 +1,292 @@
+"""The 3D scene a semantic map stands for: a layered height grid that the lidar raycaster walks.
+
+Per map cell (same resolution and origin as the map) the scene stores the ground height, a solid
+column rising from the ground (building walls, tree trunks, bushes) and an optional canopy slab
+floating above it (tree crowns: rays pass below the slab), each with the lidar reflectivity
+(0-255) of its surface. A coarse max-height grid over square blocks of cells lets the raycaster
+skip empty space. People are not part of the scene: the lidar takes them as cylinders per scan.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+from scipy import ndimage
+
+from mtgnav.config import ConfigError
+from mtgnav.world.classes import NUM_CLASSES, Cls
+from mtgnav.world.grid import SemanticMap
+
+_EIGHT = np.ones((3, 3), dtype=bool)
+
+
+@dataclass
+class SceneConfig:
+    """Heights [m] and reflectivities that turn a semantic map into a 3D scene.
+
+    ``(lo, hi)`` height pairs are uniform ranges drawn once per building, bush or tree.
+    ``refl_*`` pairs are (mean, std) of the reflectivity; the std is per cell, except for
+    buildings, whose walls get one value per building.
+    """
+
+    building_height: tuple[float, float] = (6.0, 20.0)
+    bush_height: tuple[float, float] = (0.5, 1.3)
+    bush_roughness: float = 0.08  # per-cell std of the bush top [m]
+    curb_height: float = 0.12
+    canopy_bottom: tuple[float, float] = (2.0, 3.5)
+    canopy_top: tuple[float, float] = (5.0, 9.0)
+    canopy_margin: tuple[float, float] = (1.5, 3.0)  # crown reach beyond the TREE cells [m]
+    canopy_min_thickness: float = 0.5  # at the crown's rim, where the dome flattens [m]
+    trunk_radius: float = 0.2
+    trunk_top_frac: float = 0.5  # trunk top, as a fraction from canopy bottom to canopy top
+    tree_spacing: float = 2.0  # TREE-cell peaks closer than this merge into one tree [m]
+    block: int = 16  # side of the coarse max-height blocks [cells]
+    refl_unknown: tuple[float, float] = (30.0, 5.0)
+    refl_sidewalk: tuple[float, float] = (50.0, 6.0)  # concrete
+    refl_crosswalk: tuple[float, float] = (75.0, 10.0)  # painted stripes
+    refl_grass: tuple[float, float] = (32.0, 7.0)
+    refl_road: tuple[float, float] = (15.0, 3.0)  # asphalt
+    refl_curb: tuple[float, float] = (55.0, 6.0)
+    refl_water: tuple[float, float] = (3.0, 1.0)
+    refl_soil: tuple[float, float] = (25.0, 5.0)  # ground under trees and bushes
+    refl_building: tuple[float, float] = (65.0, 8.0)
+    refl_bark: tuple[float, float] = (35.0, 5.0)
+    refl_foliage: tuple[float, float] = (40.0, 10.0)
+    refl_person: float = 45.0
+
+    def __post_init__(self) -> None:
+        for name in ("building_height", "bush_height", "canopy_bottom", "canopy_top"):
+            lo, hi = getattr(self, name)
+            if not (0 < lo <= hi < 1000):
+                raise ConfigError(f"{name} must be a range 0 < lo <= hi [m], got {(lo, hi)}")
+        lo, hi = self.canopy_margin
+        if not (0 <= lo <= hi):
+            raise ConfigError(f"canopy_margin must be a range 0 <= lo <= hi [m], got {(lo, hi)}")
+        if self.canopy_top[0] - self.canopy_bottom[1] < self.canopy_min_thickness:
+            raise ConfigError(
+                f"canopy_top {self.canopy_top} must lie at least canopy_min_thickness "
+                f"({self.canopy_min_thickness} m) above canopy_bottom {self.canopy_bottom}"
+            )
+        for name in ("bush_roughness", "curb_height", "canopy_min_thickness", "trunk_radius"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ConfigError(f"{name} must be finite and >= 0, got {v}")
+        if not (0 <= self.trunk_top_frac <= 1):
+            raise ConfigError(f"trunk_top_frac must lie in [0, 1], got {self.trunk_top_frac}")
+        if not (self.tree_spacing > 0):
+            raise ConfigError(f"tree_spacing must be positive [m], got {self.tree_spacing}")
+        if self.block < 1:
+            raise ConfigError(f"block must be >= 1 cell, got {self.block}")
+        for f in fields(self):
+            if f.name.startswith("refl_"):
+                v = np.atleast_1d(getattr(self, f.name))
+                if not (0 <= v[0] <= 255) or (len(v) > 1 and not (0 <= v[1] <= 255)):
+                    raise ConfigError(f"{f.name} must be (mean, std) within [0, 255], got {v}")
+
+    def ground_reflectivity(self) -> np.ndarray:
+        """(NUM_CLASSES, 2) (mean, std) of the ground surface of each class."""
+        by_class = {
+            Cls.UNKNOWN: self.refl_unknown,
+            Cls.SIDEWALK: self.refl_sidewalk,
+            Cls.CROSSWALK: self.refl_crosswalk,
+            Cls.GRASS: self.refl_grass,
+            Cls.ROAD: self.refl_road,
+            Cls.BUILDING: self.refl_sidewalk,
+            Cls.TREE: self.refl_soil,
+            Cls.BUSH: self.refl_soil,
+            Cls.CURB: self.refl_curb,
+            Cls.WATER: self.refl_water,
+        }
+        return np.array([by_class[Cls(i)] for i in range(NUM_CLASSES)], dtype=np.float64)
+
+
+@dataclass
+class Scene:
+    """Layered height grid over a map's cells; every layer is (H, W).
+
+    Attributes:
+        ground_z: float32 ground height [m].
+        solid_top: float32 absolute top of the solid column [m]; no column where <= ground_z.
+        canopy_bottom, canopy_top: float32 absolute limits of the canopy slab [m]; no slab
+            where canopy_top <= canopy_bottom (0/0 by convention).
+        ground_refl, solid_refl, canopy_refl: uint8 reflectivity of each layer's surface.
+        resolution: cell size [m].
+        origin: map-frame (x, y) of the lower-left corner of cell (0, 0) [m].
+        block: side of the coarse blocks [cells].
+        person_refl: reflectivity of people cylinders.
+        top: (H, W) float32 highest surface of each cell [m] (derived).
+        block_max: (ceil(H/block), ceil(W/block)) float32 highest ``top`` per block [m]
+            (derived).
+    """
+
+    ground_z: np.ndarray
+    solid_top: np.ndarray
+    canopy_bottom: np.ndarray
+    canopy_top: np.ndarray
+    ground_refl: np.ndarray
+    solid_refl: np.ndarray
+    canopy_refl: np.ndarray
+    resolution: float = 0.1
+    origin: tuple[float, float] = (0.0, 0.0)
+    block: int = 16
+    person_refl: float = 45.0
+    top: np.ndarray = field(init=False, repr=False)
+    block_max: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        shape = np.shape(self.ground_z)
+        if len(shape) != 2 or min(shape) < 1:
+            raise ValueError(f"scene layers must be 2D, got ground_z of shape {shape}")
+        for name in ("ground_z", "solid_top", "canopy_bottom", "canopy_top"):
+            a = np.ascontiguousarray(getattr(self, name), dtype=np.float32)
+            if a.shape != shape or not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} must be finite with shape {shape}, got {a.shape}")
+            setattr(self, name, a)
+        for name in ("ground_refl", "solid_refl", "canopy_refl"):
+            a = np.asarray(getattr(self, name))
+            if a.shape != shape:
+                raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+            setattr(self, name, np.ascontiguousarray(np.clip(a, 0, 255), dtype=np.uint8))
+        if not (np.isfinite(self.resolution) and self.resolution > 0):
+            raise ValueError(f"resolution must be positive, got {self.resolution}")
+        if self.block < 1:
+            raise ValueError(f"block must be >= 1 cell, got {self.block}")
+        self.origin = (float(self.origin[0]), float(self.origin[1]))
+        has_canopy = self.canopy_top > self.canopy_bottom
+        top = np.maximum(self.ground_z, self.solid_top)
+        self.top = np.where(has_canopy, np.maximum(top, self.canopy_top), top)
+        b = self.block
+        h, w = shape
+        hb, wb = -(-h // b), -(-w // b)
+        padded = np.full((hb * b, wb * b), -np.inf, dtype=np.float32)
+        padded[:h, :w] = self.top
+        self.block_max = np.ascontiguousarray(padded.reshape(hb, b, wb, b).max(axis=(1, 3)))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.ground_z.shape  # (H, W)
+
+    @property
+    def max_height(self) -> float:
+        """Highest surface in the scene [m]."""
+        return float(self.block_max.max())
+
+    def ground_at(self, xy: np.ndarray) -> np.ndarray:
+        """Ground height [m] under map-frame points (..., 2) -> (...,); 0 off the map."""
+        xy = np.asarray(xy, dtype=np.float64)
+        col = np.floor((xy[..., 0] - self.origin[0]) / self.resolution).astype(np.int64)
+        row = np.floor((xy[..., 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        h, w = self.shape
+        inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
+        out = np.zeros(row.shape, dtype=np.float64)
+        out[inside] = self.ground_z[row[inside], col[inside]]
+        return out
+
+
+def _refl(rng: np.random.Generator, mean, std, shape=None) -> np.ndarray:
+    """Reflectivity samples clipped to [0, 255]."""
+    return np.clip(rng.normal(mean, std, shape), 0, 255)
+
+
+def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -> Scene:
+    """Raise a semantic map into a 3D scene; the same (map, cfg, seed) gives the same scene.
+
+    Buildings: one wall height per 8-connected BUILDING component. Bushes: one height per BUSH
+    component plus per-cell roughness. Trees: one tree per peak of the distance-to-edge of the
+    TREE cells (discs give one peak at their centre); each has a trunk column and a dome-shaped
+    crown reaching ``canopy_margin`` beyond the TREE cells. Curbs raise the ground.
+    """
+    cfg = cfg or SceneConfig()
+    rng = np.random.default_rng(seed)
+    c = m.classes
+    shape = c.shape
+    ground_z = np.where(c == Cls.CURB, cfg.curb_height, 0.0).astype(np.float32)
+    gr = cfg.ground_reflectivity()[c]
+    ground_refl = _refl(rng, gr[..., 0], gr[..., 1])
+    solid_top = ground_z.copy()
+    solid_refl = np.zeros(shape, dtype=np.float64)
+
+    lab, n = ndimage.label(c == Cls.BUILDING, structure=_EIGHT)
+    if n:
+        height = rng.uniform(*cfg.building_height, n + 1)
+        refl = _refl(rng, *cfg.refl_building, n + 1)
+        inside = lab > 0
+        solid_top[inside] = ground_z[inside] + height[lab[inside]]
+        solid_refl[inside] = refl[lab[inside]]
+
+    lab, n = ndimage.label(c == Cls.BUSH, structure=_EIGHT)
+    if n:
+        height = rng.uniform(*cfg.bush_height, n + 1)
+        inside = lab > 0
+        h = height[lab[inside]] + rng.normal(0.0, cfg.bush_roughness, int(inside.sum()))
+        solid_top[inside] = ground_z[inside] + np.maximum(h, 0.1)
+        solid_refl[inside] = _refl(rng, *cfg.refl_foliage, int(inside.sum()))
+
+    canopy_bottom = np.zeros(shape, dtype=np.float32)
+    canopy_top = np.zeros(shape, dtype=np.float32)
+    canopy_refl = np.zeros(shape, dtype=np.float64)
+    tree = c == Cls.TREE
+    if tree.any():
+        layers = (ground_z, solid_top, solid_refl, canopy_bottom, canopy_top, canopy_refl)
+        _add_trees(tree, m.resolution, cfg, rng, *layers)
+
+    return Scene(
+        ground_z=ground_z,
+        solid_top=solid_top,
+        canopy_bottom=canopy_bottom,
+        canopy_top=canopy_top,
+        ground_refl=ground_refl,
+        solid_refl=solid_refl,
+        canopy_refl=canopy_refl,
+        resolution=m.resolution,
+        origin=m.origin,
+        block=cfg.block,
+        person_refl=cfg.refl_person,
+    )
+
+
+def _add_trees(
+    tree: np.ndarray,
+    res: float,
+    cfg: SceneConfig,
+    rng: np.random.Generator,
+    ground_z: np.ndarray,
+    solid_top: np.ndarray,
+    solid_refl: np.ndarray,
+    canopy_bottom: np.ndarray,
+    canopy_top: np.ndarray,
+    canopy_refl: np.ndarray,
+) -> None:
+    """Write trunks and crowns of the trees found in the (H, W) TREE mask into the layers."""
+    edge = ndimage.distance_transform_edt(tree)
+    size = max(3, 2 * round(cfg.tree_spacing / (2 * res)) + 1)
+    peaks = tree & (edge == ndimage.maximum_filter(edge, size=size))
+    plab, n = ndimage.label(peaks, structure=_EIGHT)
+    centres = np.rint(ndimage.center_of_mass(peaks, plab, np.arange(1, n + 1))).astype(np.int64)
+    r, cc = centres[:, 0], centres[:, 1]
+    bottom = rng.uniform(*cfg.canopy_bottom, n)
+    top = rng.uniform(*cfg.canopy_top, n)
+    reach = edge[r, cc] * res + rng.uniform(*cfg.canopy_margin, n)
+    bark = _refl(rng, *cfg.refl_bark, n)
+
+    seeds = np.ones(tree.shape, dtype=bool)
+    seeds[r, cc] = False
+    tid = np.zeros(tree.shape, dtype=np.int64)
+    tid[r, cc] = np.arange(n)
+    dist, (ir, ic) = ndimage.distance_transform_edt(seeds, return_indices=True)
+    k = tid[ir, ic]  # nearest tree of each cell
+    d = dist * res
+    crown = (d <= reach[k]) | tree
+    kc, dc = k[crown], d[crown]
+    dome = np.sqrt(np.clip(1.0 - (dc / reach[kc]) ** 2, 0.0, 1.0))
+    cb = bottom[kc]
+    g = ground_z[crown]
+    canopy_bottom[crown] = g + cb
+    canopy_top[crown] = g + np.maximum(cb + (top[kc] - cb) * dome, cb + cfg.canopy_min_thickness)
+    canopy_refl[crown] = _refl(rng, *cfg.refl_foliage, int(crown.sum()))
+
+    trunk = tree & (d <= cfg.trunk_radius)
+    kt = k[trunk]
+    solid_top[trunk] = ground_z[trunk] + bottom[kt] + cfg.trunk_top_frac * (top[kt] - bottom[kt])
+    solid_refl[trunk] = bark[kt]
