@@ -276,7 +276,8 @@ def build_dataset(
             entries.append(_build_one(job))
             bar.update()
     else:
-        ctx = mp.get_context("fork")
+        # spawn, not fork: forking a process whose numba/OpenMP threads already ran can deadlock.
+        ctx = mp.get_context("spawn")
         with ctx.Pool(workers, initializer=_worker_init) as pool:
             for entry in pool.imap_unordered(_build_one, jobs):
                 entries.append(entry)

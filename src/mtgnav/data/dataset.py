@@ -133,6 +133,7 @@ class MTGDataset(Dataset):
                 world=self.shards[w].world,
                 profile=self.profile,
                 frame_id=self.sample_name(k),
+                occlusion=float(self.shards[w].sample_occlusion[i]),
             )
 
 

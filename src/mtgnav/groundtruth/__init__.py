@@ -1,0 +1,37 @@
+"""Ground-truth trajectories (the paper's grid-search paths) and the grid search behind them."""
+
+from mtgnav.groundtruth.paths import (
+    GroundTruth,
+    GroundTruthConfig,
+    GroundTruthPlanner,
+    average_hausdorff,
+    pairwise_average_hausdorff,
+    reduce_paths,
+    resample_polyline,
+)
+from mtgnav.groundtruth.planner import (
+    Costmap,
+    SearchResult,
+    build_costmap,
+    dijkstra,
+    nearest_free,
+    string_pull,
+    trace_path,
+)
+
+__all__ = [
+    "Costmap",
+    "GroundTruth",
+    "GroundTruthConfig",
+    "GroundTruthPlanner",
+    "SearchResult",
+    "average_hausdorff",
+    "build_costmap",
+    "dijkstra",
+    "nearest_free",
+    "pairwise_average_hausdorff",
+    "reduce_paths",
+    "resample_polyline",
+    "string_pull",
+    "trace_path",
+]

@@ -4,9 +4,9 @@ Per frame, one single-source Dijkstra from the robot over a local crop of the in
 clearance-weighted costmap serves all targets. Candidate targets are the reachable cells at
 distance ``distance`` (to ``distance + target_band``) from the robot within the field of view;
 per angular bin of ``target_spacing_deg`` the cell with the most clearance is kept (nearest to
-``distance`` on ties). Each target's tree path is smoothed, truncated to ``path_length`` of arc
-length and resampled to ``n_waypoints``; the raw set is then reduced to a minimal covering set
-under the average Hausdorff distance.
+``distance`` on ties). Each target's tree path is string-pulled (``planner.string_pull``),
+truncated to ``path_length`` of arc length and resampled to ``n_waypoints``; the raw set is
+then reduced to a small covering set (greedy set cover) under the average Hausdorff distance.
 """
 
 from __future__ import annotations
@@ -18,7 +18,13 @@ import numba
 import numpy as np
 
 from mtgnav.config import ConfigError
-from mtgnav.groundtruth.planner import build_costmap, dijkstra, nearest_free, trace_path
+from mtgnav.groundtruth.planner import (
+    build_costmap,
+    dijkstra,
+    nearest_free,
+    string_pull,
+    trace_path,
+)
 from mtgnav.world.classes import PROFILES
 from mtgnav.world.grid import SemanticMap, to_robot_frame
 
@@ -41,8 +47,6 @@ class GroundTruthConfig:
     max_detour: float = 2.0  # keep targets whose path length <= max_detour * D
     merge_threshold: float = 1.5  # paths closer than this (average Hausdorff) merge
     start_radius: float = 1.0  # a blocked robot starts from the nearest free cell this close
-    smooth_window: float = 0.4  # half width of the moving average over the grid path
-    smooth_iterations: int = 2
     profile: str = "sidewalk"
 
     def __post_init__(self) -> None:
@@ -57,14 +61,15 @@ class GroundTruthConfig:
         )
         for name in positive:
             if not getattr(self, name) > 0:
-                raise ConfigError(f"GroundTruthConfig.{name} must be > 0, got {getattr(self, name)}")
+                raise ConfigError(
+                    f"GroundTruthConfig.{name} must be > 0, got {getattr(self, name)}"
+                )
         nonneg = (
             "robot_radius",
             "clearance_weight",
             "target_band",
             "merge_threshold",
             "start_radius",
-            "smooth_window",
         )
         for name in nonneg:
             if not getattr(self, name) >= 0:
@@ -75,8 +80,6 @@ class GroundTruthConfig:
             raise ConfigError(f"GroundTruthConfig.fov_deg must be <= 360, got {self.fov_deg}")
         if self.n_waypoints < 2:
             raise ConfigError(f"GroundTruthConfig.n_waypoints must be >= 2, got {self.n_waypoints}")
-        if self.smooth_iterations < 0:
-            raise ConfigError("GroundTruthConfig.smooth_iterations must be >= 0")
         if self.max_detour < 1:
             raise ConfigError(f"GroundTruthConfig.max_detour must be >= 1, got {self.max_detour}")
         if self.crop_size < 2 * (self.distance + self.target_band):
@@ -96,8 +99,8 @@ class GroundTruth:
     """Ground-truth trajectories of one frame, robot frame [m].
 
     Attributes:
-        paths: (G, T, 2) float32 minimal covering set of ``raw_paths``, ordered by target angle
-            (right to left).
+        paths: (G, T, 2) float32 covering set of ``raw_paths`` (``reduce_paths``), ordered by
+            target angle (right to left).
         raw_paths: (N, T, 2) float32 one path per target. Waypoint i lies at arc length
             (i + 1) * L / T from the robot; the origin itself is excluded.
         targets: (N, 2) float32 target positions, ordered by angle (right to left).
@@ -116,33 +119,13 @@ class GroundTruth:
 
     @staticmethod
     def empty(n_waypoints: int) -> GroundTruth:
+        """A frame without reachable targets (G = N = 0)."""
         return GroundTruth(
             np.zeros((0, n_waypoints, 2), np.float32),
             np.zeros((0, n_waypoints, 2), np.float32),
             np.zeros((0, 2), np.float32),
             np.zeros(0, np.int64),
         )
-
-
-@numba.njit(cache=True)
-def smooth_polyline(pts: np.ndarray, half_window: int, iterations: int) -> np.ndarray:
-    """Moving average (K, 2) -> (K, 2) over +-half_window points; both ends stay fixed.
-
-    The window shrinks symmetrically near the ends. Removes the 8-connected grid staircase
-    without pulling the path into corners the way string pulling would.
-    """
-    out = pts.astype(np.float64)
-    k = out.shape[0]
-    for _ in range(iterations):
-        cs = np.zeros((k + 1, 2))
-        for i in range(k):
-            cs[i + 1] = cs[i] + out[i]
-        nxt = out.copy()
-        for i in range(1, k - 1):
-            h = min(half_window, i, k - 1 - i)
-            nxt[i] = (cs[i + h + 1] - cs[i - h]) / (2 * h + 1)
-        out = nxt
-    return out
 
 
 @numba.njit(cache=True)
@@ -165,18 +148,22 @@ def resample_polyline(pts: np.ndarray, length: float, n: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _tree_paths(parent, targets, origin, skip_start, half_window, iterations, length, n):
-    """Smoothed, resampled tree paths (N, n, 2) in continuous (row, col) from ``origin``."""
+def _tree_paths(parent, cost, targets, origin, skip_start, length, n):
+    """String-pulled, resampled tree paths (N, n, 2) in continuous (row, col) from ``origin``.
+
+    The polyline starts at the robot's exact position ``origin``, which replaces the source
+    cell's centre when the robot stands in it (``skip_start``).
+    """
     out = np.empty((targets.shape[0], n, 2))
+    first = 1 if skip_start else 0
     for t in range(targets.shape[0]):
         cells = trace_path(parent, targets[t, 0], targets[t, 1])
-        first = 1 if skip_start else 0
         pts = np.empty((cells.shape[0] - first + 1, 2))
         pts[0] = origin
         for i in range(first, cells.shape[0]):
             pts[i - first + 1, 0] = cells[i, 0] + 0.5
             pts[i - first + 1, 1] = cells[i, 1] + 0.5
-        out[t] = resample_polyline(smooth_polyline(pts, half_window, iterations), length, n)
+        out[t] = resample_polyline(string_pull(cost, pts), length, n)
     return out
 
 
@@ -189,16 +176,37 @@ def average_hausdorff(a: np.ndarray, b: np.ndarray) -> float:
     return float(0.5 * (d.min(axis=1).mean() + d.min(axis=0).mean()))
 
 
+@numba.njit(cache=True)
+def _pairwise_hausdorff(p):
+    n, t = p.shape[0], p.shape[1]
+    out = np.zeros((n, n))
+    row = np.empty(t)
+    col = np.empty(t)
+    for i in range(n):
+        for j in range(i + 1, n):
+            row[:] = np.inf
+            col[:] = np.inf
+            for a in range(t):
+                for b in range(t):
+                    d = (p[i, a, 0] - p[j, b, 0]) ** 2 + (p[i, a, 1] - p[j, b, 1]) ** 2
+                    row[a] = min(row[a], d)
+                    col[b] = min(col[b], d)
+            h = 0.5 * (np.sqrt(row).mean() + np.sqrt(col).mean())
+            out[i, j] = h
+            out[j, i] = h
+    return out
+
+
 def pairwise_average_hausdorff(paths: np.ndarray) -> np.ndarray:
-    """Average Hausdorff distances (N, N) [m] between all pairs of paths (N, T, 2)."""
-    p = np.asarray(paths, dtype=np.float64)
-    d = np.linalg.norm(p[:, None, :, None, :] - p[None, :, None, :, :], axis=-1)  # (N,N,T,T)
-    directed = d.min(axis=3).mean(axis=2)  # [i, j]: mean over i's points of nearest in j
-    return 0.5 * (directed + directed.T)
+    """Average Hausdorff distances (N, N) [m] between all pairs of paths (N, T, 2).
+
+    Symmetric with a zero diagonal; entry (i, j) equals ``average_hausdorff(p[i], p[j])``.
+    """
+    return _pairwise_hausdorff(np.ascontiguousarray(paths, dtype=np.float64))
 
 
 def reduce_paths(paths: np.ndarray, threshold: float) -> np.ndarray:
-    """Indices (G,) ascending of a minimal covering subset of paths (N, T, 2), greedy set cover.
+    """Indices (G,) ascending of a small covering subset of paths (N, T, 2): greedy set cover.
 
     Path i covers path j when their average Hausdorff distance is <= ``threshold``. Repeatedly
     pick the path that covers the most not-yet-covered paths; ties go to the most central one,
@@ -228,7 +236,6 @@ class GroundTruthPlanner:
 
     def __init__(self, m: SemanticMap, cfg: GroundTruthConfig | None = None) -> None:
         self.cfg = cfg or GroundTruthConfig()
-        self.map = m
         c = self.cfg
         self.costmap = build_costmap(
             m,
@@ -238,8 +245,15 @@ class GroundTruthPlanner:
             c.clearance_scale,
             c.clearance_weight,
         )
-        # Any path no longer than max_detour * D costs at most (1 + w) times its length.
+        # Any path no longer than max_detour * D costs at most (1 + w) times its length, and
+        # stays within (max_detour * D + D + band) / 2 of the robot (an ellipse around it and
+        # its target): the search is cut to that disc.
         self._max_cost = c.max_detour * c.distance * (1.0 + c.clearance_weight)
+        res = self.costmap.resolution
+        reach = (c.max_detour * c.distance + c.distance + c.target_band) / 2 + 2 * res
+        self._half = int(np.ceil(min(c.crop_size / 2, reach) / res))
+        k = np.arange(-self._half, self._half + 1)
+        self._disc = np.hypot(k[:, None], k[None, :]) * res <= reach
 
     def plan(self, pose: np.ndarray) -> GroundTruth:
         """Ground truth for the robot at map-frame ``pose`` = (x, y, yaw); G = 0 if unreachable."""
@@ -249,13 +263,14 @@ class GroundTruthPlanner:
         pose = np.asarray(pose, dtype=np.float64)
         rc = cm.world_to_cell(pose[:2])
         h, w = cm.cost.shape
-        half = int(np.ceil(c.crop_size / (2 * res)))
+        half = self._half
         r, col = int(np.floor(rc[0])), int(np.floor(rc[1]))
         r0, r1 = max(r - half, 0), min(r + half + 1, h)
         c0, c1 = max(col - half, 0), min(col + half + 1, w)
         if r1 - r0 < 2 or c1 - c0 < 2:
             return GroundTruth.empty(c.n_waypoints)
-        cost = np.ascontiguousarray(cm.cost[r0:r1, c0:c1])
+        disc = self._disc[r0 - r + half : r1 - r + half, c0 - col + half : c1 - col + half]
+        cost = np.where(disc, cm.cost[r0:r1, c0:c1], np.float32(np.inf))
         local = rc - np.array([r0, c0])
         start = nearest_free(np.isfinite(cost), local, c.start_radius / res)
         if start is None:
@@ -266,14 +281,7 @@ class GroundTruthPlanner:
             return GroundTruth.empty(c.n_waypoints)
         skip_start = start == (int(np.floor(local[0])), int(np.floor(local[1])))
         rc_paths = _tree_paths(
-            search.parent,
-            cells,
-            local,
-            skip_start,
-            int(round(c.smooth_window / res)),
-            c.smooth_iterations,
-            c.path_length / res,
-            c.n_waypoints,
+            search.parent, cost, cells, local, skip_start, c.path_length / res, c.n_waypoints
         )
         offset = np.array([r0, c0], dtype=np.float64)
         raw = to_robot_frame(cm.cell_to_world(rc_paths + offset), pose).astype(np.float32)

@@ -143,11 +143,10 @@ def _dijkstra(cost, sr, sc, cell_size, max_cost):
         key = keys[0]
         v = vals[0]
         n -= 1
-        # Sift the last element down from the root.
         lk = keys[n]
         lv = vals[n]
         i = 0
-        while True:
+        while True:  # sift the last element down from the root
             j = 2 * i + 1
             if j >= n:
                 break
@@ -193,7 +192,7 @@ def _dijkstra(cost, sr, sc, cell_size, max_cost):
                 vals = nv
             i = n
             n += 1
-            while i > 0:
+            while i > 0:  # sift up
                 p = (i - 1) // 2
                 if keys[p] <= nd:
                     break
@@ -224,12 +223,12 @@ def dijkstra(
         cell_size: length of an axis-aligned step [m].
         max_cost: cutoff on the accumulated cost [m].
     """
-    cost = np.ascontiguousarray(cost)
     r, c = int(start[0]), int(start[1])
     if not (0 <= r < cost.shape[0] and 0 <= c < cost.shape[1]):
         raise ValueError(f"start cell {start} lies outside the grid {cost.shape}")
     if not np.isfinite(cost[r, c]):
         raise ValueError(f"start cell {start} is blocked")
+    cost = np.ascontiguousarray(cost)
     return SearchResult(*_dijkstra(cost, r, c, float(cell_size), float(max_cost)))
 
 
@@ -253,6 +252,61 @@ def trace_path(parent: np.ndarray, r: int, c: int) -> np.ndarray:
             rr -= DR[k]
             cc -= DC[k]
     return out
+
+
+@numba.njit(cache=True)
+def _segment_ok(cost, a, b, limit):
+    """True if the cells under segment a -> b (continuous (row, col)) are free and cost <= limit.
+
+    Sampled every quarter cell.
+    """
+    h, w = cost.shape
+    n = int(math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / 0.25)) + 1
+    for s in range(n + 1):
+        t = s / n
+        r = int(math.floor(a[0] + (b[0] - a[0]) * t))
+        c = int(math.floor(a[1] + (b[1] - a[1]) * t))
+        if r < 0 or r >= h or c < 0 or c >= w:
+            return False
+        v = cost[r, c]
+        if not (np.isfinite(v) and v <= limit):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def string_pull(cost: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Straighten a grid path (K, 2) continuous (row, col) into a polyline (K', 2) of its points.
+
+    Greedy line-of-sight shortcuts: from each kept point, jump to the farthest later point
+    reachable by a straight segment over free cells none of which costs more than the most
+    expensive cell the path itself crosses in between. Removes the 8-connected staircase
+    (straight lines across open areas) without cutting into low-clearance cells the path
+    avoided, so paths still keep to the middle of walkways. Ends are kept.
+    """
+    k = pts.shape[0]
+    h, w = cost.shape
+    pc = np.zeros(k)  # cost of each point's cell; blocked or off-grid cells do not count
+    for i in range(k):
+        r, c = int(math.floor(pts[i, 0])), int(math.floor(pts[i, 1]))
+        if 0 <= r < h and 0 <= c < w and np.isfinite(cost[r, c]):
+            pc[i] = cost[r, c]
+    out = np.empty((k, 2))
+    out[0] = pts[0]
+    m = 1
+    i = 0
+    while i < k - 1:
+        best = i + 1
+        limit = max(pc[i], pc[i + 1])
+        for j in range(i + 2, k):
+            limit = max(limit, pc[j])
+            if not _segment_ok(cost, pts[i], pts[j], limit):
+                break
+            best = j
+        out[m] = pts[best]
+        m += 1
+        i = best
+    return out[:m].copy()
 
 
 def nearest_free(free: np.ndarray, rc: np.ndarray, max_cells: float) -> tuple[int, int] | None:

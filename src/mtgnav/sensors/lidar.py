@@ -134,13 +134,15 @@ class Lidar:
         dist = np.empty((r, w), dtype=np.float32)
         refl = np.empty((r, w), dtype=np.float32)
         cosi = np.empty((r, w), dtype=np.float32)
-        _cast(
+        layers = (
             scene.ground_z, scene.solid_top, scene.canopy_bottom, scene.canopy_top, scene.top,
-            scene.ground_refl, scene.solid_refl, scene.canopy_refl, scene.block_max,
-            scene.block, scene.resolution, scene.origin[0], scene.origin[1], scene.max_height,
-            x, y, sz, self.geometry.azimuths + yaw, self._tan, self._cos, self._sin,
-            cfg.max_range, cyl, scene.person_refl, dist, refl, cosi,
+            scene.ground_refl, scene.solid_refl, scene.canopy_refl,
         )  # fmt: skip
+        blocks = (scene.block_max, scene.block_column_max, scene.block_canopy_min)
+        grid = (scene.block, scene.resolution, scene.origin[0], scene.origin[1], scene.max_height)
+        beams = (self.geometry.azimuths + yaw, self._tan, self._cos, self._sin)
+        _cast(layers, blocks, grid, (x, y, sz), beams, cfg.max_range, cyl, scene.person_refl,
+              dist, refl, cosi)  # fmt: skip
         noisy = dist + rng.normal(0.0, cfg.range_noise_std, (r, w)) if cfg.range_noise_std else dist
         keep = (dist > 0) & (noisy >= cfg.min_range) & (noisy <= cfg.max_range)
         keep &= rng.random((r, w)) >= cfg.dropout
@@ -171,11 +173,15 @@ class Lidar:
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def _cast(
-    ground, solid, cbot, ctop, top, grefl, srefl, crefl, block_max, block, res, ox, oy, zmax,
-    sx, sy, sz, heading, tan_el, cos_el, sin_el, max_range, cyl, cyl_refl, dist, refl, cosi,
-):  # fmt: skip
-    """Raycast every column (prange); fills dist (range [m], 0 if none), refl and cosi (R, W)."""
+def _cast(layers, blocks, grid, sensor, beams, max_range, cyl, cyl_refl, dist, refl, cosi):
+    """Raycast every column (prange); fills dist (range [m], 0 if none), refl and cosi (R, W).
+
+    layers: the scene's (H, W) arrays, ground_z to canopy_refl with ``top`` after canopy_top;
+    blocks: its block maxima; grid: (block, resolution, origin x, origin y, max height);
+    sensor: (x, y, z) [m]; beams: (map-frame azimuths (W,), tan, cos, sin of elevations (R,)).
+    """
+    heading, tan_el, cos_el, sin_el = beams
+    rings = (tan_el, cos_el, sin_el)
     n_rings = tan_el.shape[0]
     s_lim = max_range * cos_el.max()
     for j in prange(heading.shape[0]):
@@ -184,12 +190,9 @@ def _cast(
         hit_s = np.full(n_rings, _BIG)
         hit_r = np.zeros(n_rings)
         hit_c = np.ones(n_rings)
-        _trace(
-            ground, solid, cbot, ctop, top, grefl, srefl, crefl, block_max, block, res, ox, oy,
-            zmax, sx, sy, sz, cx, cy, tan_el, cos_el, sin_el, s_lim, hit_s, hit_r, hit_c,
-        )  # fmt: skip
-        _hit_cylinders(cyl, cyl_refl, sx, sy, sz, cx, cy, tan_el, cos_el, sin_el, hit_s, hit_r,
-                       hit_c)  # fmt: skip
+        hits = (hit_s, hit_r, hit_c)
+        _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits)
+        _hit_cylinders(cyl, cyl_refl, sensor, cx, cy, rings, hits)
         for i in range(n_rings):
             t = hit_s[i] / cos_el[i]
             if hit_s[i] < _BIG and t <= max_range:
@@ -203,16 +206,19 @@ def _cast(
 
 
 @njit(cache=True, fastmath=True)
-def _trace(
-    ground, solid, cbot, ctop, top, grefl, srefl, crefl, block_max, block, res, ox, oy, zmax,
-    sx, sy, sz, cx, cy, tan_el, cos_el, sin_el, s_lim, hit_s, hit_r, hit_c,
-):  # fmt: skip
+def _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits):
     """Walk one column's horizontal line (unit (cx, cy)) through the grid, coarse blocks first.
 
     Distances s are horizontal [m]; ring i is at z = sz + tan_el[i] * s. Fills the nearest map
     hit of each ring into hit_s (horizontal distance), hit_r (reflectivity), hit_c (cosine of
     incidence); rings without a hit keep hit_s = _BIG.
     """
+    ground, solid, cbot, ctop, top, grefl, srefl, crefl = layers
+    block_max, block_column_max, block_canopy_min = blocks
+    block, res, ox, oy, zmax = grid
+    sx, sy, sz = sensor
+    tan_el, cos_el, sin_el = rings
+    hit_s, hit_r, hit_c = hits
     n_rings = tan_el.shape[0]
     h, w = top.shape
     hb, wb = block_max.shape
@@ -259,15 +265,21 @@ def _trace(
     bj = col // block
     bi = row // block
     done = np.zeros(n_rings, dtype=np.bool_)
+    if s0 > 0.0:  # entering from off the map: rings already below the ground are lost there
+        for i in range(n_rings):
+            done[i] = sz + tan_el[i] * s0 < ground[row, col]
     lo = 0  # lowest unfinished ring
+    while lo < n_rings and done[lo]:
+        lo += 1
+    if lo >= n_rings:
+        return
     s = s0
     while True:
         sbu = ((bj + off_u) * block - pu) * inv_du if du != 0.0 else _BIG
         sbv = ((bi + off_v) * block - pv) * inv_dv if dv != 0.0 else _BIG
         sb1 = min(sbu, sbv, s_end)
-        k = tan_el[lo]
-        zlow = sz + k * (sb1 if k < 0 else s)
-        if zlow <= block_max[bi, bj]:
+        if _block_may_hit(tan_el, done, lo, sz, s, sb1, block_max[bi, bj],
+                          block_column_max[bi, bj], block_canopy_min[bi, bj]):  # fmt: skip
             c_lo = bj * block
             c_hi = min(c_lo + block, w) - 1
             r_lo = bi * block
@@ -281,7 +293,13 @@ def _trace(
                 scv = ((row + off_v) - pv) * inv_dv if dv != 0.0 else _BIG
                 sc1 = min(scu, scv, sb1)
                 t_cell = top[row, col]
-                i = lo
+                k = tan_el[lo]
+                i = lo if min(sz + k * sc, sz + k * sc1) <= t_cell else n_rings
+                g = ground[row, col]
+                st = solid[row, col]
+                col_top = max(g, st)
+                cb = cbot[row, col]
+                ct = ctop[row, col]
                 while i < n_rings:
                     if done[i]:
                         i += 1
@@ -289,11 +307,12 @@ def _trace(
                     k = tan_el[i]
                     z0 = sz + k * sc
                     z1 = sz + k * sc1
-                    if min(z0, z1) > t_cell:
+                    zlo = min(z0, z1)
+                    if zlo > t_cell:
                         break  # rings are sorted by elevation: higher ones pass too
-                    g = ground[row, col]
-                    st = solid[row, col]
-                    col_top = max(g, st)
+                    if zlo >= col_top and (ct <= cb or max(z0, z1) < cb):
+                        i += 1
+                        continue  # passes between the column and the canopy
                     best = _BIG
                     face = 0  # 1: side of the column, 2: top of the column, 3: canopy
                     if z0 < col_top:
@@ -302,8 +321,6 @@ def _trace(
                     elif k < 0 and z1 < col_top:
                         best = (col_top - sz) / k
                         face = 2
-                    cb = cbot[row, col]
-                    ct = ctop[row, col]
                     if ct > cb:
                         sh = _BIG
                         if cb <= z0 <= ct:
@@ -359,14 +376,40 @@ def _trace(
         if bj < 0 or bj >= wb or bi < 0 or bi >= hb:
             return
         k = tan_el[lo]
-        if k >= 0 and sz + k * s > zmax:
+        if sz + k * s > zmax:
             return  # every unfinished ring now climbs above the highest surface
 
 
 @njit(cache=True, fastmath=True)
-def _hit_cylinders(cyl, cyl_refl, sx, sy, sz, cx, cy, tan_el, cos_el, sin_el, hit_s, hit_r,
-                   hit_c):  # fmt: skip
+def _block_may_hit(tan_el, done, lo, sz, s0, s1, top_max, column_max, canopy_min):
+    """Whether an unfinished ring can hit a block it crosses over horizontal distances [s0, s1].
+
+    Rings are sorted by elevation, so if the lowest unfinished ring ``lo`` passes above every
+    column, only rings reaching up to the lowest canopy bottom but not above the top can hit.
+    """
+    k = tan_el[lo]
+    zlo = sz + k * (s1 if k < 0 else s0)
+    if zlo > top_max:
+        return False
+    if zlo <= column_max:
+        return True
+    for i in range(lo, tan_el.shape[0]):
+        if done[i]:
+            continue
+        k = tan_el[i]
+        if sz + k * (s1 if k < 0 else s0) > top_max:
+            return False
+        if sz + k * (s0 if k < 0 else s1) >= canopy_min:
+            return True
+    return False
+
+
+@njit(cache=True, fastmath=True)
+def _hit_cylinders(cyl, cyl_refl, sensor, cx, cy, rings, hits):
     """Replace each ring's hit by the nearest hit on the cylinders (P, 5) when that is nearer."""
+    sx, sy, sz = sensor
+    tan_el, cos_el, sin_el = rings
+    hit_s, hit_r, hit_c = hits
     for p in range(cyl.shape[0]):
         wx = sx - cyl[p, 0]
         wy = sy - cyl[p, 1]

@@ -33,7 +33,7 @@ CLASS_COLORS: np.ndarray = np.array(
     [
         (40, 40, 40),  # unknown
         (235, 235, 230),  # sidewalk
-        (250, 250, 160),  # crosswalk
+        (185, 195, 225),  # crosswalk
         (120, 190, 100),  # grass
         (90, 110, 160),  # road
         (190, 70, 60),  # building

@@ -78,8 +78,16 @@ _GND_FOLD = {
     Cls.WATER: Cls.BUILDING,
 }
 # PIL modes readable as 8-bit pixels, and what to convert them to ("P" depends on transparency).
-_PIXEL_MODES = {"1": "L", "L": "L", "LA": "LA", "PA": "RGBA", "RGB": "RGB", "RGBA": "RGBA"}
-_PIXEL_MODES |= {"CMYK": "RGB", "YCbCr": "RGB"}
+_PIXEL_MODES = {
+    "1": "L",
+    "L": "L",
+    "LA": "LA",
+    "PA": "RGBA",
+    "RGB": "RGB",
+    "RGBA": "RGBA",
+    "CMYK": "RGB",
+    "YCbCr": "RGB",
+}
 _COLOUR_CHUNK = 4096  # unique colours classified per step, bounds memory to a few MB
 
 

@@ -40,7 +40,7 @@ class SceneConfig:
     canopy_min_thickness: float = 0.5  # at the crown's rim, where the dome flattens [m]
     trunk_radius: float = 0.2
     trunk_top_frac: float = 0.5  # trunk top, as a fraction from canopy bottom to canopy top
-    tree_spacing: float = 2.0  # TREE-cell peaks closer than this merge into one tree [m]
+    tree_spacing: float = 2.0  # a trunk is the highest TREE peak within this window [m]
     block: int = 16  # side of the coarse max-height blocks [cells]
     refl_unknown: tuple[float, float] = (30.0, 5.0)
     refl_sidewalk: tuple[float, float] = (50.0, 6.0)  # concrete
@@ -117,7 +117,9 @@ class Scene:
         person_refl: reflectivity of people cylinders.
         top: (H, W) float32 highest surface of each cell [m] (derived).
         block_max: (ceil(H/block), ceil(W/block)) float32 highest ``top`` per block [m]
-            (derived).
+            (derived, like the two below).
+        block_column_max: same shape, highest ground or solid column top per block [m].
+        block_canopy_min: same shape, lowest canopy bottom per block [m]; 1e30 where none.
     """
 
     ground_z: np.ndarray
@@ -133,6 +135,8 @@ class Scene:
     person_refl: float = 45.0
     top: np.ndarray = field(init=False, repr=False)
     block_max: np.ndarray = field(init=False, repr=False)
+    block_column_max: np.ndarray = field(init=False, repr=False)
+    block_canopy_min: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         shape = np.shape(self.ground_z)
@@ -154,14 +158,22 @@ class Scene:
             raise ValueError(f"block must be >= 1 cell, got {self.block}")
         self.origin = (float(self.origin[0]), float(self.origin[1]))
         has_canopy = self.canopy_top > self.canopy_bottom
-        top = np.maximum(self.ground_z, self.solid_top)
-        self.top = np.where(has_canopy, np.maximum(top, self.canopy_top), top)
+        column = np.maximum(self.ground_z, self.solid_top)
+        self.top = np.where(has_canopy, np.maximum(column, self.canopy_top), column)
+        self.block_max = self._per_block(self.top, np.max, -np.inf)
+        self.block_column_max = self._per_block(column, np.max, -np.inf)
+        self.block_canopy_min = self._per_block(
+            np.where(has_canopy, self.canopy_bottom, 1e30), np.min, 1e30
+        )
+
+    def _per_block(self, a: np.ndarray, reduce, fill: float) -> np.ndarray:
+        """Reduce (H, W) over the square blocks -> (ceil(H/block), ceil(W/block)) float32."""
         b = self.block
-        h, w = shape
+        h, w = a.shape
         hb, wb = -(-h // b), -(-w // b)
-        padded = np.full((hb * b, wb * b), -np.inf, dtype=np.float32)
-        padded[:h, :w] = self.top
-        self.block_max = np.ascontiguousarray(padded.reshape(hb, b, wb, b).max(axis=(1, 3)))
+        padded = np.full((hb * b, wb * b), fill, dtype=np.float32)
+        padded[:h, :w] = a
+        return np.ascontiguousarray(reduce(padded.reshape(hb, b, wb, b), axis=(1, 3)))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -194,8 +206,8 @@ def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -
 
     Buildings: one wall height per 8-connected BUILDING component. Bushes: one height per BUSH
     component plus per-cell roughness. Trees: one tree per peak of the distance-to-edge of the
-    TREE cells (discs give one peak at their centre); each has a trunk column and a dome-shaped
-    crown reaching ``canopy_margin`` beyond the TREE cells. Curbs raise the ground.
+    TREE cells (a disc gives one, at its centre), each with a trunk column and a dome-shaped
+    crown reaching ``canopy_margin`` beyond its TREE cells. Curbs raise the ground.
     """
     cfg = cfg or SceneConfig()
     rng = np.random.default_rng(seed)
@@ -246,6 +258,32 @@ def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -
     )
 
 
+def _find_trees(tree: np.ndarray, res: float, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """Trunk centres (N, 2) (row, col) [cells] and core radii (N,) [m] of a TREE mask (H, W).
+
+    Trunks sit at the peaks of each component's distance-to-edge: cells whose value is the
+    highest within a ``spacing`` [m] window (adjacent peak cells form one trunk). Each TREE cell
+    belongs to its nearest trunk, whose core radius reaches the farthest of its cells.
+    """
+    lab, _ = ndimage.label(tree, structure=_EIGHT)
+    size = max(3, 2 * round(spacing / (2 * res)) + 1)
+    centres, cores = [], []
+    for k, (sr, sc) in enumerate(ndimage.find_objects(lab), start=1):
+        mask = np.pad(lab[sr, sc] == k, 1)
+        edge = ndimage.distance_transform_edt(mask)
+        peaks = mask & (edge == ndimage.maximum_filter(edge, size=size))
+        plab, n = ndimage.label(peaks, structure=_EIGHT)
+        pc = np.array(ndimage.center_of_mass(peaks, plab, np.arange(1, n + 1))).reshape(n, 2)
+        rr, cc = np.nonzero(mask)
+        d = np.hypot(rr[:, None] - pc[:, 0], cc[:, None] - pc[:, 1])  # (cells, n)
+        owner = d.argmin(axis=1)
+        core = np.zeros(n)
+        np.maximum.at(core, owner, d[np.arange(len(rr)), owner])
+        centres.append(pc + (sr.start - 1, sc.start - 1))
+        cores.append((core + 0.5) * res)
+    return np.concatenate(centres), np.concatenate(cores)
+
+
 def _add_trees(
     tree: np.ndarray,
     res: float,
@@ -258,35 +296,36 @@ def _add_trees(
     canopy_top: np.ndarray,
     canopy_refl: np.ndarray,
 ) -> None:
-    """Write trunks and crowns of the trees found in the (H, W) TREE mask into the layers."""
-    edge = ndimage.distance_transform_edt(tree)
-    size = max(3, 2 * round(cfg.tree_spacing / (2 * res)) + 1)
-    peaks = tree & (edge == ndimage.maximum_filter(edge, size=size))
-    plab, n = ndimage.label(peaks, structure=_EIGHT)
-    centres = np.rint(ndimage.center_of_mass(peaks, plab, np.arange(1, n + 1))).astype(np.int64)
-    r, cc = centres[:, 0], centres[:, 1]
+    """Write the trunks and crowns of the trees of the (H, W) TREE mask into the layers.
+
+    A crown is a dome over a flat bottom reaching ``canopy_margin`` beyond its tree's cells;
+    where crowns overlap the slab spans both (lowest bottom, highest top).
+    """
+    centres, cores = _find_trees(tree, res, cfg.tree_spacing)
+    n = len(cores)
     bottom = rng.uniform(*cfg.canopy_bottom, n)
     top = rng.uniform(*cfg.canopy_top, n)
-    reach = edge[r, cc] * res + rng.uniform(*cfg.canopy_margin, n)
+    reach = cores + rng.uniform(*cfg.canopy_margin, n)
     bark = _refl(rng, *cfg.refl_bark, n)
-
-    seeds = np.ones(tree.shape, dtype=bool)
-    seeds[r, cc] = False
-    tid = np.zeros(tree.shape, dtype=np.int64)
-    tid[r, cc] = np.arange(n)
-    dist, (ir, ic) = ndimage.distance_transform_edt(seeds, return_indices=True)
-    k = tid[ir, ic]  # nearest tree of each cell
-    d = dist * res
-    crown = (d <= reach[k]) | tree
-    kc, dc = k[crown], d[crown]
-    dome = np.sqrt(np.clip(1.0 - (dc / reach[kc]) ** 2, 0.0, 1.0))
-    cb = bottom[kc]
-    g = ground_z[crown]
-    canopy_bottom[crown] = g + cb
-    canopy_top[crown] = g + np.maximum(cb + (top[kc] - cb) * dome, cb + cfg.canopy_min_thickness)
-    canopy_refl[crown] = _refl(rng, *cfg.refl_foliage, int(crown.sum()))
-
-    trunk = tree & (d <= cfg.trunk_radius)
-    kt = k[trunk]
-    solid_top[trunk] = ground_z[trunk] + bottom[kt] + cfg.trunk_top_frac * (top[kt] - bottom[kt])
-    solid_refl[trunk] = bark[kt]
+    h, w = tree.shape
+    for (pr, pc), cb, ct, rad, refl in zip(centres, bottom, top, reach, bark, strict=True):
+        rc = rad / res
+        r0, r1 = max(int(pr - rc), 0), min(int(pr + rc) + 2, h)
+        c0, c1 = max(int(pc - rc), 0), min(int(pc + rc) + 2, w)
+        win = (slice(r0, r1), slice(c0, c1))
+        rows, cols = np.ogrid[r0:r1, c0:c1]
+        d = np.hypot(rows - pr, cols - pc) * res
+        g = ground_z[win]
+        crown = d <= rad
+        dome = np.sqrt(np.clip(1.0 - (d / rad) ** 2, 0.0, 1.0))
+        new_top = g + cb + np.maximum((ct - cb) * dome, cfg.canopy_min_thickness)
+        has = canopy_top[win] > canopy_bottom[win]
+        lo = np.where(has, np.minimum(canopy_bottom[win], g + cb), g + cb)
+        hi = np.where(has, np.maximum(canopy_top[win], new_top), new_top)
+        canopy_bottom[win] = np.where(crown, lo, canopy_bottom[win])
+        canopy_top[win] = np.where(crown, hi, canopy_top[win])
+        trunk = (d <= cfg.trunk_radius) & tree[win]
+        solid_top[win][trunk] = g[trunk] + cb + cfg.trunk_top_frac * (ct - cb)
+        solid_refl[win][trunk] = refl
+    crowns = canopy_top > canopy_bottom
+    canopy_refl[crowns] = _refl(rng, *cfg.refl_foliage, int(crowns.sum()))

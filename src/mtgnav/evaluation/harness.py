@@ -1,0 +1,259 @@
+"""Evaluation harness: any generator over any frames, per-frame metrics and timing, tables.
+
+``run_evaluation`` makes one pass over the frames; for each frame every generator runs once at
+batch size 1, timed around ``generate(obs)`` (its own preprocessing included), and the frame's
+metrics (``metrics.evaluate_batch``) are recorded. Results go to ``out_dir`` as
+``results.json`` (summary and per-frame records), ``per_frame.csv`` and ``table.md`` (the
+paper's Table I columns plus ours), all written atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from mtgnav._io import atomic_write_json, atomic_write_text
+from mtgnav.evaluation.api import (
+    FrameGenerator,
+    TrajectoryGenerator,
+    generate_for,
+    make_generator,
+)
+from mtgnav.evaluation.metrics import evaluate_batch
+from mtgnav.evaluation.peers import OracleGenerator
+from mtgnav.sensors.scan import Observation
+from mtgnav.world.classes import CLASS_NAMES, PROFILES
+from mtgnav.world.grid import SemanticMap, sample_field
+
+METRICS = ("non_traversable", "coverage", "diversity", "min_fde", "all_covered")
+
+
+@dataclass
+class EvalFrame:
+    """One evaluation frame.
+
+    Attributes:
+        observation: what the generators see.
+        pose: (3,) true map-frame pose (x, y, yaw) of the robot.
+        gt_paths: (G, T, 2) ground-truth paths, robot frame, origin excluded (G may be 0).
+        world: the true semantic map (metrics only, never shown to generators but the oracle).
+        profile: robot profile deciding what is traversable.
+        frame_id: unique name, e.g. ``world/00042``.
+        occlusion: optional share of ground-truth waypoints hidden from the newest scan.
+    """
+
+    observation: Observation
+    pose: np.ndarray
+    gt_paths: np.ndarray
+    world: SemanticMap
+    profile: str
+    frame_id: str
+    occlusion: float = math.nan
+
+    def __post_init__(self) -> None:
+        self.pose = np.asarray(self.pose, dtype=np.float64)
+        self.gt_paths = np.asarray(self.gt_paths, dtype=np.float32)
+        if self.pose.shape != (3,):
+            raise ValueError(f"{self.frame_id}: pose must have shape (3,), got {self.pose.shape}")
+        if self.gt_paths.ndim != 3 or self.gt_paths.shape[-1] != 2:
+            raise ValueError(
+                f"{self.frame_id}: gt_paths must have shape (G, T, 2), got {self.gt_paths.shape}"
+            )
+        if self.profile not in PROFILES:
+            raise ValueError(f"{self.frame_id}: unknown profile {self.profile!r}")
+
+
+AnyGenerator = TrajectoryGenerator | FrameGenerator
+
+
+def frame_fields(frame: EvalFrame) -> dict[str, Any]:
+    """What a record says about the frame itself, whatever the method."""
+    field = frame.world.distance_field(frame.profile)
+    return {
+        "frame_id": frame.frame_id,
+        "profile": frame.profile,
+        "n_gt": len(frame.gt_paths),
+        "clearance_m": float(sample_field(frame.world, field, frame.pose[:2])),
+        "occlusion": float(frame.occlusion),
+    }
+
+
+def frame_metrics(
+    frame: EvalFrame, trajectories: np.ndarray, step: float = 0.05, cover_threshold: float = 1.0
+) -> dict[str, Any]:
+    """Metrics of generated trajectories (K, T, 2) on one frame, as flat record fields."""
+    gt = frame.gt_paths
+    m = evaluate_batch(
+        trajectories[None],
+        gt[None],
+        np.ones((1, len(gt)), bool),
+        frame.pose[None],
+        frame.world,
+        frame.profile,
+        step,
+        cover_threshold,
+    )
+    rec: dict[str, Any] = {"k": len(trajectories)}
+    rec |= {key: float(m[key][0]) for key in METRICS}
+    rec["length_m"] = float(m["length"][0])
+    for name, length in zip(CLASS_NAMES, m["class_length"][0], strict=True):
+        rec[f"nt_length_{name}"] = float(length)
+    return rec
+
+
+def evaluate_frames(
+    generators: list[AnyGenerator],
+    frames: Iterable[EvalFrame],
+    step: float = 0.05,
+    cover_threshold: float = 1.0,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Per-frame records of every generator on every frame (one pass over the frames)."""
+    names = [g.name for g in generators]
+    if len(set(names)) != len(names):
+        raise ValueError(f"generator names must be unique, got {names}")
+    records = []
+    for frame in tqdm(frames, desc="evaluating", unit="frame", disable=not progress):
+        info = frame_fields(frame)
+        for gen in generators:
+            t0 = time.perf_counter()
+            out = generate_for(gen, frame)
+            ms = (time.perf_counter() - t0) * 1e3
+            # A frame generator (the oracle) reads the answer: no running time (paper: N/A).
+            ms = math.nan if isinstance(gen, FrameGenerator) else ms
+            metrics = frame_metrics(frame, out.trajectories, step, cover_threshold)
+            records.append({"method": gen.name, **info, "time_ms": ms, **metrics})
+    return records
+
+
+def _nanstat(fn: Callable, values: list[float]) -> float:
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return float(fn(v)) if len(v) else math.nan
+
+
+def summarise(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per-method summary: frame means of the metrics (skipping undefined frames), running time
+    median / p10 / p90 [ms], and the non-traversable length share of each class, pooled over
+    all frames (so long paths weigh more)."""
+    summary: dict[str, dict[str, Any]] = {}
+    for method in dict.fromkeys(r["method"] for r in records):
+        rows = [r for r in records if r["method"] == method]
+        s: dict[str, Any] = {"frames": len(rows)}
+        for key in METRICS:
+            s[key] = _nanstat(np.mean, [r[key] for r in rows])
+        times = [r["time_ms"] for r in rows]
+        s["time_ms_median"] = _nanstat(np.median, times)
+        s["time_ms_p10"] = _nanstat(lambda v: np.percentile(v, 10), times)
+        s["time_ms_p90"] = _nanstat(lambda v: np.percentile(v, 90), times)
+        lengths = {n: sum(r[f"nt_length_{n}"] for r in rows) for n in CLASS_NAMES}
+        total = sum(lengths.values())
+        for n in CLASS_NAMES:
+            s[f"nt_share_{n}"] = lengths[n] / total if total > 0 else math.nan
+        summary[method] = s
+    return summary
+
+
+def _fmt(x: float, digits: int) -> str:
+    return "N/A" if not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
+    """The paper's Table I (Method | Non-traversable | Coverage | Diversity | Running time) with
+    diversity in metres, plus min FDE, the all-covered share and the road share of the
+    non-traversable length."""
+    head = (
+        "| Method | Non-traversable | Coverage | Diversity [m] | Running time [ms] "
+        "| min FDE [m] | All covered | Road share of NT |\n"
+        "|---|---|---|---|---|---|---|---|\n"
+    )
+    rows = []
+    for method, s in summary.items():
+        t = s["time_ms_median"]
+        time_s = (
+            "N/A"
+            if not math.isfinite(t)
+            else f"{t:.1f} ({s['time_ms_p10']:.1f}-{s['time_ms_p90']:.1f})"
+        )
+        cells = [
+            method,
+            _fmt(s["non_traversable"], 3),
+            _fmt(s["coverage"], 3),
+            _fmt(s["diversity"], 2),
+            time_s,
+            _fmt(s["min_fde"], 2),
+            _fmt(s["all_covered"], 3),
+            _fmt(s["nt_share_road"], 3),
+        ]
+        rows.append("| " + " | ".join(cells) + " |\n")
+    note = (
+        "\nRunning time: median (p10-p90) per frame at batch size 1. Diversity: mean average-"
+        "Hausdorff distance over ordered pairs of generated paths, in metres (the paper's "
+        '"x1e9" unit is unexplained). The oracle row is the ground truth itself.\n'
+    )
+    return head + "".join(rows) + note
+
+
+def write_results(
+    out_dir: str | os.PathLike, records: list[dict[str, Any]], summary: dict[str, Any]
+) -> dict[str, Path]:
+    """Write results.json, per_frame.csv and table.md atomically; returns their paths."""
+    out = Path(out_dir)
+    paths = {"json": out / "results.json", "csv": out / "per_frame.csv", "md": out / "table.md"}
+
+    def clean(x: Any) -> Any:  # strict JSON has no NaN
+        return None if isinstance(x, float) and not math.isfinite(x) else x
+
+    atomic_write_json(
+        paths["json"],
+        {
+            "summary": {m: {k: clean(v) for k, v in s.items()} for m, s in summary.items()},
+            "frames": [{k: clean(v) for k, v in r.items()} for r in records],
+        },
+    )
+    buf = io.StringIO()
+    if records:
+        writer = csv.DictWriter(buf, fieldnames=list(records[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(records)
+    atomic_write_text(paths["csv"], buf.getvalue())
+    atomic_write_text(paths["md"], markdown_table(summary))
+    return paths
+
+
+def run_evaluation(
+    generators: list[AnyGenerator | str],
+    frames_factory: Callable[[], Iterable[EvalFrame]] | Iterable[EvalFrame],
+    out_dir: str | os.PathLike,
+    include_ground_truth: bool = True,
+    step: float = 0.05,
+    cover_threshold: float = 1.0,
+    progress: bool = True,
+) -> dict[str, dict[str, Any]]:
+    """Evaluate generators (instances or registry names / checkpoint paths) over the frames and
+    write the results to ``out_dir``; returns the per-method summary.
+
+    ``frames_factory`` is a callable returning an iterable of ``EvalFrame`` (or the iterable
+    itself); it is consumed once. With ``include_ground_truth`` an oracle row comes first
+    unless an oracle is already among the generators.
+    """
+    gens = [make_generator(g) if isinstance(g, str | os.PathLike) else g for g in generators]
+    if include_ground_truth and not any(isinstance(g, OracleGenerator) for g in gens):
+        gens.insert(0, OracleGenerator())
+    frames = frames_factory() if callable(frames_factory) else frames_factory
+    records = evaluate_frames(gens, frames, step, cover_threshold, progress)
+    if not records:
+        raise ValueError("no frames to evaluate")
+    summary = summarise(records)
+    write_results(out_dir, records, summary)
+    return summary

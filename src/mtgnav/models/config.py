@@ -1,0 +1,259 @@
+"""Typed configs of the trajectory generator and its loss, and the four compared methods.
+
+``PRESETS`` maps each method of the paper's Table I to a (ModelConfig, LossConfig) pair. All four
+share every layer size, the encoder and the decoder; they differ only in the method fields:
+``ModelConfig.latent`` and ``ModelConfig.attention``, and the loss weights and modes.
+
+| preset | latent | attention | reconstruction | diversity | traversability |
+|--------|--------|-----------|----------------|-----------|----------------|
+| cvae   | sample | off       | nearest        | none      | 0              |
+| dlow   | dlow   | off       | coverage       | dlow      | 0              |
+| mtg1   | dlow   | off       | coverage       | mtg       | 1              |
+| mtg    | dlow   | on        | coverage       | mtg       | 1              |
+
+``released_sizes()`` is a ModelConfig with the layer sizes of the authors' released code, kept
+for the side-by-side speed benchmark (``benchmarks/bench_model.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from mtgnav.config import ConfigError
+
+ConvSpec = tuple[int, int, int, int]  # (out channels, square kernel, stride rows, stride columns)
+
+METHOD_FIELDS = ("latent", "attention")  # the only ModelConfig fields in which PRESETS differ
+
+
+def _positive_ints(cfg: object, names: tuple[str, ...]) -> None:
+    for name in names:
+        value = getattr(cfg, name)
+        values = value if isinstance(value, tuple) else (value,)
+        if any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in values):
+            raise ConfigError(f"{name} must be positive integer(s), got {value!r}")
+
+
+def _increasing(cfg: object, names: tuple[str, ...]) -> None:
+    for name in names:
+        lo, hi = getattr(cfg, name)
+        if not hi > lo:
+            raise ConfigError(f"{name} must be increasing, got {(lo, hi)}")
+
+
+@dataclass
+class ModelConfig:
+    """Architecture of ``MTGModel``; layer widths named ``*_hidden`` exclude in- and outputs.
+
+    Pipeline (see ``models.model``): lidar encoder -> ``lidar_dim``; velocity MLP ->
+    ``velocity_dim``; condition MLP of both -> c (``cond_dim``); mu, logvar heads of c ->
+    ``latent_dim``; K latents z_k (``latent``); optional self-attention over the K latents;
+    GRU decoder per latent (shared weights) -> ``n_waypoints`` steps, each ``tanh * step_clip``.
+    """
+
+    # Method: the only fields in which the four PRESETS differ.
+    latent: Literal["dlow", "sample"] = "dlow"  # dlow: K maps of one noise; sample: K CVAE draws
+    attention: bool = True  # self-attention over the K latents (MTG); off is MTG^1
+
+    # Output.
+    k: int = 5  # trajectories per frame
+    n_waypoints: int = 16
+    step_clip: float = 1.0  # [m] largest |dx|, |dy| of one step (tanh scaling)
+
+    # Observation and its timing.
+    # 'range' is the default for speed: batch-1 generate at 1 CPU thread took about 3.3 ms with
+    # it, 4.6 ms with 'bev' and 10 ms with 'points' (benchmarks/bench_model.py).
+    encoder: Literal["range", "points", "bev"] = "range"
+    n_scans: int = 3
+    n_velocities: int = 10
+    scan_period: float = 1.0 / 3.0  # [s] between scans; the newest is at the newest velocity
+    velocity_period: float = 0.1  # [s] between velocity readings
+    front_sector_deg: float = 200.0  # [deg] azimuth sector centred ahead that encoders see
+    max_range: float = 100.0  # [m] 'range' clips ranges here ('points', 'bev' keep the ROI)
+    mount_height: float = 0.6  # [m] lidar above the ground under the robot
+
+    # 'range' encoder: valid 2D convs over (scans [x 2 with intensity], rings, columns).
+    range_intensity: bool = True  # add the intensity images as channels (3 -> 6)
+    range_columns: int | None = None  # resample the sector to this many columns; None: native
+    range_convs: tuple[ConvSpec, ...] = ((16, 3, 1, 4), (32, 3, 1, 2), (32, 3, 2, 2), (64, 3, 2, 2))
+    range_pool: tuple[int, int] | None = (1, 16)  # adaptive max pool before flattening
+
+    # 'points' and 'bev' encoders: region of interest in the robot frame (z above the ground).
+    roi_x_range: tuple[float, float] = (-8.0, 24.0)  # [m]
+    roi_y_range: tuple[float, float] = (-16.0, 16.0)  # [m]
+    roi_z_range: tuple[float, float] = (-2.0, 4.0)  # [m]
+    voxel_size: float = 0.08  # [m] 'points': one point per voxel and scan (mean)
+    max_voxels: int = 2048  # 'points': voxels per frame fed to the pointwise MLP
+    point_channels: tuple[int, ...] = (32, 64, 128)  # 'points': shared pointwise MLP widths
+    bev_resolution: float = 0.5  # [m] 'bev': pillar size
+    bev_ground_cells: int = 4  # 'bev': local ground = lowest point of blocks of this many cells
+    bev_convs: tuple[ConvSpec, ...] = ((16, 3, 2, 2), (32, 3, 2, 2), (64, 3, 2, 2))
+
+    # Sizes shared by all encoders and methods.
+    lidar_hidden: tuple[int, ...] = ()
+    lidar_dim: int = 128
+    velocity_hidden: tuple[int, ...] = (32,)
+    velocity_dim: int = 32
+    condition_hidden: tuple[int, ...] = (256,)
+    cond_dim: int = 128
+    latent_dim: int = 64
+    map_hidden: tuple[int, ...] = (128,)  # trunk of the A_k(c), b_k(c) heads ('dlow')
+    attention_heads: int = 4
+    attention_ff: int = 128
+    decoder_hidden: tuple[int, ...] = (128,)  # MLP of (attended z_k, c): the decoder condition
+    h0_hidden: tuple[int, ...] = ()  # MLP of z_k -> initial GRU state
+    gru_hidden: int = 128
+    output_hidden: tuple[int, ...] = (64,)  # MLP of the GRU state -> (dx, dy)
+
+    def __post_init__(self) -> None:
+        _positive_ints(
+            self,
+            (
+                "k",
+                "n_waypoints",
+                "n_scans",
+                "n_velocities",
+                "point_channels",
+                "max_voxels",
+                "bev_ground_cells",
+                "lidar_dim",
+                "velocity_dim",
+                "cond_dim",
+                "latent_dim",
+                "attention_heads",
+                "attention_ff",
+                "gru_hidden",
+            ),
+        )
+        for name in (
+            "lidar_hidden",
+            "velocity_hidden",
+            "condition_hidden",
+            "map_hidden",
+            "decoder_hidden",
+            "h0_hidden",
+            "output_hidden",
+        ):
+            if getattr(self, name):
+                _positive_ints(self, (name,))
+        for name in ("range_convs", "bev_convs"):
+            convs = getattr(self, name)
+            if not convs:
+                raise ConfigError(f"{name} must list at least one convolution")
+            for spec in convs:
+                if len(spec) != 4 or any(isinstance(v, bool) or v < 1 for v in spec):
+                    raise ConfigError(f"{name}: {spec!r} is not (channels, kernel, sr, sc) >= 1")
+        for name in ("step_clip", "scan_period", "velocity_period", "max_range", "mount_height"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("voxel_size", "bev_resolution"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be positive [m], got {getattr(self, name)}")
+        if not 0 < self.front_sector_deg <= 360:
+            raise ConfigError(f"front_sector_deg must lie in (0, 360], got {self.front_sector_deg}")
+        if self.range_columns is not None and self.range_columns < 1:
+            raise ConfigError(f"range_columns must be >= 1 or null, got {self.range_columns}")
+        if self.range_pool is not None and min(self.range_pool) < 1:
+            raise ConfigError(f"range_pool must be positive or null, got {self.range_pool}")
+        _increasing(self, ("roi_x_range", "roi_y_range", "roi_z_range"))
+        if self.latent_dim % self.attention_heads:
+            raise ConfigError(
+                f"latent_dim ({self.latent_dim}) must be a multiple of attention_heads "
+                f"({self.attention_heads})"
+            )
+        history = (self.n_scans - 1) * self.scan_period
+        if history > self.n_velocities * self.velocity_period + 1e-9:
+            raise ConfigError(
+                f"the oldest scan ({history:.3f} s back) predates the velocity history "
+                f"({self.n_velocities} x {self.velocity_period} s) needed to motion-compensate it"
+            )
+
+
+@dataclass
+class LossConfig:
+    """Weights and modes of the loss terms (``models.losses``).
+
+    Paper: L = b1 KL + b2 (d_h(tau_c, tau_k) + L_D) + b3 L_c; here b1 = ``kl``, b2 =
+    ``reconstruction`` = ``diversity``, b3 = ``traversability``, plus the final-point term of the
+    reconstruction (Sec. III-C). A term is computed only when its weight is > 0.
+    """
+
+    # Weights.
+    kl: float = 0.01
+    reconstruction: float = 1.0
+    final: float = 1.0
+    diversity: float = 1.0
+    traversability: float = 1.0
+
+    # Method.
+    # coverage: each ground-truth path to its nearest generated path by average Hausdorff
+    #   distance (Eq. fianl_cvae_loss); nearest: classic min-of-K, the same assignment by the
+    #   index-aligned mean waypoint distance (ADE), which is also the distance penalised.
+    reconstruction_mode: Literal["coverage", "nearest"] = "coverage"
+    diversity_mode: Literal["mtg", "dlow", "none"] = "mtg"
+
+    # Term settings.
+    dlow_sigma: float = 100.0  # [m^2] DLow's scale of the squared distance of flattened paths
+    traversability_margin: float = 0.5  # [m] robot radius (~0.3) + 0.2 clearance
+    traversability_samples: int = 4  # points per path segment, the origin's segment included
+
+    def __post_init__(self) -> None:
+        for name in ("kl", "reconstruction", "final", "diversity", "traversability"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"loss weight {name} must be >= 0, got {getattr(self, name)}")
+        if not self.dlow_sigma > 0:
+            raise ConfigError(f"dlow_sigma must be positive, got {self.dlow_sigma}")
+        if not self.traversability_margin >= 0:
+            raise ConfigError(
+                f"traversability_margin must be >= 0, got {self.traversability_margin}"
+            )
+        _positive_ints(self, ("traversability_samples",))
+
+
+def released_sizes() -> ModelConfig:
+    """The layer sizes of the authors' released code (range-image mode, K = 5, attention on).
+
+    Range-only input (3 scans) resampled to 1824 columns over 200 degrees; convs 3->8->16->32->32
+    (output 32 x 2 x 112 = 7168); FC 7168->2048->1024->512; velocity 20->64->128->256;
+    condition 768->1024->2048->512->512; latent 512; A, b trunk 512->256->256; attention d 512,
+    4 heads, ff 1024; decoder condition (512+512)->512->512; h0 512->512->512; GRU hidden 512
+    (input 1024); output 512->256->64->2. Activations are ours (LeakyReLU 0.2).
+    """
+    return ModelConfig(
+        encoder="range",
+        range_intensity=False,
+        range_columns=1824,
+        range_convs=((8, 5, 1, 2), (16, 5, 1, 2), (32, 3, 1, 2), (32, 3, 2, 2)),
+        range_pool=None,
+        lidar_hidden=(2048, 1024),
+        lidar_dim=512,
+        velocity_hidden=(64, 128),
+        velocity_dim=256,
+        condition_hidden=(1024, 2048, 512),
+        cond_dim=512,
+        latent_dim=512,
+        map_hidden=(256, 256),
+        attention_heads=4,
+        attention_ff=1024,
+        decoder_hidden=(512, 512),
+        h0_hidden=(512,),
+        gru_hidden=512,
+        output_hidden=(256, 64),
+    )
+
+
+PRESETS: dict[str, tuple[ModelConfig, LossConfig]] = {
+    "cvae": (
+        ModelConfig(latent="sample", attention=False),
+        LossConfig(
+            reconstruction_mode="nearest", diversity_mode="none", diversity=0.0, traversability=0.0
+        ),
+    ),
+    "dlow": (
+        ModelConfig(latent="dlow", attention=False),
+        LossConfig(diversity_mode="dlow", traversability=0.0),
+    ),
+    "mtg1": (ModelConfig(latent="dlow", attention=False), LossConfig(diversity_mode="mtg")),
+    "mtg": (ModelConfig(latent="dlow", attention=True), LossConfig(diversity_mode="mtg")),
+}

@@ -1,0 +1,156 @@
+"""``MTGModel``: the mapless trajectory generator (paper Sec. III, appendix "Architectural
+Details"), one class for the four compared methods, built from ``models.parts``.
+
+::
+
+    ranges, intensity (B,S,R,W) ─ lidar encoder ─┐
+                                                 ├─ condition MLP ─ c (B,C)
+    velocities (B,V,2) ──────── velocity MLP ────┘        │
+                                  eps ─ LatentMaps(c) ─ z_k (B,K,L), variance (B,K)
+                                               [self-attention over the K latents]
+                           TrajectoryDecoder(attended z_k, z_k, c) ─ trajectories (B,K,T,2)
+
+Inputs are a batch dict of tensors as made by ``mtgnav.data.dataset.collate`` (only "ranges",
+"intensity" and "velocities" are read) or by ``observation_to_batch`` at inference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from mtgnav.config import ConfigError
+from mtgnav.data.localgrid import LocalGridConfig
+from mtgnav.models.config import ModelConfig
+from mtgnav.models.parts import ENCODERS, LatentMaps, TrajectoryDecoder, mlp
+from mtgnav.sensors.scan import LidarGeometry, Observation
+
+_NOISE_SEED = 0  # seed of the fixed noise that deterministic generation uses ('sample')
+
+
+@dataclass
+class ModelOutput:
+    """What ``MTGModel.forward`` returns.
+
+    Attributes:
+        trajectories: (B, K, T, 2) waypoints (x forward, y left) [m], robot frame, origin excluded.
+        mu, logvar: (B, L) the Gaussian embedding of the observation.
+        z_k: (B, K, L) the K latents fed to the decoder (before attention).
+        variance: (B, K) mean variance of each latent, trace(A_k V A_k^T) / L.
+        confidence: (B, K) 1 / (1 + variance) in (0, 1]; higher is more confident.
+    """
+
+    trajectories: torch.Tensor
+    mu: torch.Tensor
+    logvar: torch.Tensor
+    z_k: torch.Tensor
+    variance: torch.Tensor
+    confidence: torch.Tensor
+
+
+class MTGModel(nn.Module):
+    """K trajectories from the last S lidar scans and V velocities; see the module docstring.
+
+    ``forward(batch, sample=True)`` draws fresh noise (training). With ``sample=False`` the
+    noise is fixed, so the output is a deterministic function of the input: 'dlow' uses the mean
+    latent (eps = 0; the K maps alone spread the paths), 'sample' a fixed standard-normal draw
+    per trajectory (stored in the state dict; eps = 0 would give K identical paths).
+    """
+
+    def __init__(self, cfg: ModelConfig, geometry: LidarGeometry) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.lidar_shape = geometry.shape  # (R, W)
+        self.lidar = ENCODERS[cfg.encoder](cfg, geometry)
+        self.velocity = mlp([2 * cfg.n_velocities, *cfg.velocity_hidden, cfg.velocity_dim], True)
+        self.condition = mlp(
+            [cfg.lidar_dim + cfg.velocity_dim, *cfg.condition_hidden, cfg.cond_dim], True
+        )
+        self.latent = LatentMaps(cfg)
+        self.attention = (
+            nn.TransformerEncoderLayer(
+                cfg.latent_dim,
+                cfg.attention_heads,
+                cfg.attention_ff,
+                dropout=0.0,
+                batch_first=True,
+            )
+            if cfg.attention
+            else None
+        )
+        self.decoder = TrajectoryDecoder(cfg)
+        gen = torch.Generator().manual_seed(_NOISE_SEED)
+        noise = torch.randn(self.latent.noise_shape(1), generator=gen)
+        self.register_buffer("fixed_noise", noise if cfg.latent == "sample" else noise * 0)
+
+    def encode(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The condition c (B, cond_dim) of a batch."""
+        ranges, intensity, vel = batch["ranges"], batch["intensity"], batch["velocities"]
+        s, v = self.cfg.n_scans, self.cfg.n_velocities
+        if ranges.shape[1:] != (s, *self.lidar_shape) or intensity.shape != ranges.shape:
+            raise ValueError(
+                f"ranges/intensity must be (B, {s}, {self.lidar_shape[0]}, "
+                f"{self.lidar_shape[1]}), got {tuple(ranges.shape)}/{tuple(intensity.shape)}"
+            )
+        if vel.shape[1:] != (v, 2):
+            raise ValueError(f"velocities must be (B, {v}, 2), got {tuple(vel.shape)}")
+        lidar = self.lidar(ranges, intensity, vel)  # (B, lidar_dim)
+        velocity = self.velocity(vel.flatten(1))  # (B, velocity_dim)
+        return self.condition(torch.cat([lidar, velocity], 1))  # (B, cond_dim)
+
+    def forward(self, batch: dict[str, torch.Tensor], sample: bool = True) -> ModelOutput:
+        c = self.encode(batch)  # (B, C)
+        shape = self.latent.noise_shape(c.shape[0])
+        eps = torch.randn(shape, device=c.device) if sample else self.fixed_noise.expand(shape)
+        mu, logvar, z_k, variance = self.latent(c, eps)  # (B, L) x2, (B, K, L), (B, K)
+        attended = z_k if self.attention is None else self.attention(z_k)  # (B, K, L)
+        trajectories = self.decoder(attended, z_k, c)  # (B, K, T, 2)
+        return ModelOutput(trajectories, mu, logvar, z_k, variance, 1.0 / (1.0 + variance))
+
+    def generate(self, batch: dict[str, torch.Tensor]) -> ModelOutput:
+        """Deterministic inference: eval mode, no autograd, fixed noise (``sample=False``)."""
+        training = self.training
+        if training:
+            self.eval()
+        try:
+            with torch.inference_mode():
+                return self.forward(batch, sample=False)
+        finally:
+            if training:
+                self.train()
+
+
+def make_model(cfg: ModelConfig, geometry: LidarGeometry, grid: LocalGridConfig) -> MTGModel:
+    """Build the generator for a lidar layout and check it against the training grid.
+
+    The traversability loss samples the local grid's distance field at the waypoints, so the
+    grid must contain the origin and the waypoints' reach ahead and to both sides (at most
+    ``n_waypoints * step_clip`` per axis); behind the robot its border value is used.
+    """
+    reach = cfg.n_waypoints * cfg.step_clip
+    (x0, x1), (y0, y1) = grid.x_range, grid.y_range
+    if not (x0 < 0 < x1 and x1 >= reach and y0 <= -reach and y1 >= reach):
+        raise ConfigError(
+            f"the local grid x {grid.x_range}, y {grid.y_range} must contain the origin and the "
+            f"waypoints' reach of {reach:g} m ahead and sideways "
+            f"({cfg.n_waypoints} steps x {cfg.step_clip} m)"
+        )
+    return MTGModel(cfg, geometry)
+
+
+def observation_to_batch(obs: Observation) -> dict[str, torch.Tensor]:
+    """A validated ``Observation`` as a batch of one: ranges, intensity (in [0, 1]), velocities.
+
+    Shapes: ranges, intensity (1, S, R, W) float32; velocities (1, V, 2) float32.
+    """
+    obs.validate()
+    return {
+        "ranges": torch.from_numpy(np.ascontiguousarray(obs.ranges, dtype=np.float32))[None],
+        "intensity": torch.from_numpy(obs.intensity.astype(np.float32) / 255.0)[None],
+        "velocities": torch.from_numpy(np.ascontiguousarray(obs.velocities, dtype=np.float32))[
+            None
+        ],
+    }

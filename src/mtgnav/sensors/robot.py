@@ -1,0 +1,441 @@
+"""A simulated robot that drives random routes through a world, with noisy wheel odometry.
+
+The robot is a unicycle (x, y, yaw; linear speed v, yaw rate w) stepped at ``sim_rate``. It
+picks a random goal reachable on the inflated traversable area, plans a clearance-weighted
+route with the ground truth's Dijkstra and follows it with pure pursuit, changing its cruise
+speed now and then, slowing for turns, turning in place when the route doubles back and
+stopping at random. Near the end of a route the next goal is planned from the route's end,
+preferring goals ahead so that the robot keeps moving; when only a U-turn is possible it
+stops at the end first. Odometry reports the executed (v, w) plus noise at ``odom_rate``;
+lidar frames are stamped at ``lidar_rate`` from ``first_lidar_time`` on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from mtgnav.config import ConfigError
+from mtgnav.groundtruth.planner import Costmap, build_costmap, dijkstra, string_pull, trace_path
+from mtgnav.world.classes import PROFILES
+from mtgnav.world.grid import MapError, SemanticMap
+
+_GOAL_TOLERANCE = 0.5  # [m] a route that ends in a stop is done this close to its end
+
+
+@dataclass
+class RobotConfig:
+    """Motion, timing and noise of the simulated robot (SI units: m, s, rad)."""
+
+    speed_range: tuple[float, float] = (1.0, 2.0)  # cruise speed [m/s]
+    speed_change_interval: float = 5.0  # mean time between cruise speed changes [s]
+    max_yaw_rate: float = 1.0  # [rad/s]
+    max_accel: float = 1.0  # [m/s^2]
+    max_yaw_accel: float = 2.0  # [rad/s^2]
+    stop_rate: float = 0.02  # random stops per second
+    stop_duration: tuple[float, float] = (1.0, 4.0)  # [s]
+    sim_rate: float = 30.0  # [Hz]; a multiple of odom_rate and lidar_rate
+    odom_rate: float = 10.0  # [Hz]
+    lidar_rate: float = 3.0  # [Hz]
+    first_lidar_time: float = 1.0  # [s]; odom_history readings must precede the first frame
+    odom_history: int = 10
+    odom_noise: tuple[float, float] = (0.02, 0.01)  # measurement std of (v [m/s], w [rad/s])
+    process_noise: tuple[float, float] = (0.02, 0.02)  # executed-velocity std (v, w)
+    robot_radius: float = 0.3  # [m]
+    profile: str = "sidewalk"
+    goal_distance: tuple[float, float] = (30.0, 80.0)  # route length range [m]
+    lookahead: float = 2.0  # pure-pursuit lookahead [m]
+    planning_resolution: float = 0.2  # [m], a multiple of the map resolution
+    clearance_scale: float = 1.0  # [m], as in GroundTruthConfig
+    clearance_weight: float = 2.0
+
+    def __post_init__(self) -> None:
+        def fail(msg: str) -> None:
+            raise ConfigError(f"RobotConfig.{msg}")
+
+        for name in ("speed_range", "stop_duration", "goal_distance"):
+            lo, hi = getattr(self, name)
+            if not 0 <= lo <= hi:
+                fail(f"{name} must satisfy 0 <= low <= high, got {(lo, hi)}")
+        if self.speed_range[1] <= 0:
+            fail(f"speed_range must allow motion, got {self.speed_range}")
+        positive = (
+            "speed_change_interval",
+            "max_yaw_rate",
+            "max_accel",
+            "max_yaw_accel",
+            "sim_rate",
+            "odom_rate",
+            "lidar_rate",
+            "lookahead",
+            "planning_resolution",
+            "clearance_scale",
+        )
+        for name in positive:
+            if not getattr(self, name) > 0:
+                fail(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("stop_rate", "robot_radius", "clearance_weight", "first_lidar_time"):
+            if not getattr(self, name) >= 0:
+                fail(f"{name} must be >= 0, got {getattr(self, name)}")
+        if min(self.odom_noise) < 0 or min(self.process_noise) < 0:
+            fail("odom_noise and process_noise must be >= 0")
+        for name in ("odom_rate", "lidar_rate"):
+            ratio = self.sim_rate / getattr(self, name)
+            if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+                fail(f"sim_rate {self.sim_rate} must be an integer multiple of {name}")
+        if self.odom_history < 1:
+            fail(f"odom_history must be >= 1, got {self.odom_history}")
+        if self.first_lidar_time < (self.odom_history - 1) / self.odom_rate - 1e-9:
+            fail(
+                f"first_lidar_time {self.first_lidar_time} s leaves fewer than "
+                f"{self.odom_history} odometry readings before the first lidar frame"
+            )
+        if self.profile not in PROFILES:
+            fail(f"profile {self.profile!r} is unknown; choose one of {sorted(PROFILES)}")
+
+
+@dataclass
+class Drive:
+    """One simulated drive (times [s], poses (x [m], y [m], yaw [rad]) in the map frame).
+
+    Attributes:
+        t: (N,) simulation times at sim_rate, from 0.
+        poses: (N, 3) true poses.
+        odom_t: (M,) odometry times at odom_rate.
+        odom: (M, 2) measured (v [m/s], w [rad/s]).
+        lidar_t: (L,) lidar frame times, the first at first_lidar_time.
+        lidar_poses: (L, 3) true poses at lidar_t.
+    """
+
+    t: np.ndarray
+    poses: np.ndarray
+    odom_t: np.ndarray
+    odom: np.ndarray
+    lidar_t: np.ndarray
+    lidar_poses: np.ndarray
+
+
+@numba.njit(cache=True)
+def _follow(
+    route,
+    v_cap,
+    stop_at_end,
+    horizon,
+    k,
+    state,
+    poses,
+    vel,
+    v_target,
+    stopped,
+    noise,
+    dt,
+    lookahead,
+    max_w,
+    max_acc,
+    max_alpha,
+    goal_tol,
+):
+    """Pure pursuit along ``route`` (P, 2) from tick k; fills poses/vel; returns (k, progress).
+
+    ``v_cap`` (P,) is the turn speed limit at each route point; the robot brakes ahead of it.
+
+    Returns at the last tick, when a route that continues has <= ``horizon`` m left (so that
+    the caller can append the next one), or when a route with ``stop_at_end`` is finished and
+    the robot stands still at its end.
+    """
+    n_ticks = poses.shape[0]
+    p = route.shape[0]
+    s = np.zeros(p)
+    for j in range(1, p):
+        s[j] = s[j - 1] + math.hypot(route[j, 0] - route[j - 1, 0], route[j, 1] - route[j - 1, 1])
+    x, y, yaw, v, w = state[0], state[1], state[2], state[3], state[4]
+    idx = 0
+    turning = False  # turning in place until the lookahead point is nearly straight ahead
+    while k < n_ticks - 1:
+        best = idx
+        bd = np.inf
+        j = idx
+        while j < p and s[j] <= s[idx] + lookahead + 1.0:
+            d = (route[j, 0] - x) ** 2 + (route[j, 1] - y) ** 2
+            if d < bd:
+                bd = d
+                best = j
+            j += 1
+        idx = best
+        remaining = s[p - 1] - s[idx]
+        if stop_at_end:
+            if remaining < goal_tol and v < 0.05:
+                break
+        elif remaining <= horizon:
+            break
+        j = idx
+        while j < p - 1 and s[j] < s[idx] + lookahead:
+            j += 1
+        dx = route[j, 0] - x
+        dy = route[j, 1] - y
+        lx = math.cos(yaw) * dx + math.sin(yaw) * dy
+        ly = -math.sin(yaw) * dx + math.cos(yaw) * dy
+        alpha = math.atan2(ly, lx)
+        kappa = 0.0
+        # Turn in place when the lookahead point is behind (or well off to a side while
+        # nearly at rest), until it is almost straight ahead.
+        enter = 0.25 * math.pi if v < 0.3 else 0.5 * math.pi
+        turning = abs(alpha) > (0.15 * math.pi if turning else enter)
+        spin = False
+        if stopped[k] or (stop_at_end and remaining < goal_tol):
+            v_cmd = 0.0
+        elif turning:
+            v_cmd = 0.0
+            spin = True
+        else:
+            kappa = 2.0 * ly / max(lx * lx + ly * ly, 1e-6)
+            v_cmd = v_target[k] * math.cos(alpha)
+            if abs(kappa) > 1e-9:
+                v_cmd = min(v_cmd, max_w / abs(kappa))
+            j = idx
+            while j < p and s[j] <= s[idx] + lookahead + v_target[k] ** 2 / (2.0 * max_acc):
+                ahead = max(s[j] - s[idx] - lookahead, 0.0)
+                v_cmd = min(v_cmd, math.sqrt(v_cap[j] ** 2 + 2.0 * max_acc * ahead))
+                j += 1
+            if stop_at_end:
+                v_cmd = min(v_cmd, math.sqrt(2.0 * max_acc * max(remaining - 0.5 * goal_tol, 0.0)))
+        v += min(max(v_cmd - v, -max_acc * dt), max_acc * dt)
+        w_cmd = math.copysign(max_w, alpha) if spin else v * kappa
+        w_cmd = min(max(w_cmd, -max_w), max_w)
+        w += min(max(w_cmd - w, -max_alpha * dt), max_alpha * dt)
+        ve = max(v + noise[k, 0], 0.0)
+        we = w + noise[k, 1]
+        vel[k, 0] = ve
+        vel[k, 1] = we
+        mid = yaw + 0.5 * we * dt
+        x += ve * math.cos(mid) * dt
+        y += ve * math.sin(mid) * dt
+        yaw = math.atan2(math.sin(yaw + we * dt), math.cos(yaw + we * dt))
+        k += 1
+        poses[k, 0] = x
+        poses[k, 1] = y
+        poses[k, 2] = yaw
+    state[0], state[1], state[2], state[3], state[4] = x, y, yaw, v, w
+    return k, idx
+
+
+class _Router:
+    """Random goals and routes on the inflated costmap of one world."""
+
+    def __init__(self, m: SemanticMap, cfg: RobotConfig, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self.rng = rng
+        self.cm: Costmap = build_costmap(
+            m,
+            cfg.profile,
+            cfg.robot_radius,
+            cfg.planning_resolution,
+            cfg.clearance_scale,
+            cfg.clearance_weight,
+        )
+        if not self.cm.free.any():
+            raise MapError(
+                f"{m.name}: no traversable cell for profile {cfg.profile!r} is at least "
+                f"robot_radius {cfg.robot_radius} m away from non-traversable ones"
+            )
+        self.max_cost = cfg.goal_distance[1] * (1.0 + cfg.clearance_weight)
+        self.min_route = cfg.lookahead + 1.0
+
+    def first_route(self, attempts: int = 20) -> np.ndarray:
+        """Route (P, 2) from a random free cell; retries cells in pockets too small to drive."""
+        free = np.flatnonzero(self.cm.free)
+        w = self.cm.cost.shape[1]
+        for _ in range(attempts - 1):
+            cell = int(self.rng.choice(free))
+            try:
+                return self.route((cell // w, cell % w), None)[0]
+            except MapError:
+                continue
+        cell = int(self.rng.choice(free))
+        return self.route((cell // w, cell % w), None)[0]
+
+    def route(self, src: tuple[int, int], heading: float | None) -> tuple[np.ndarray, bool]:
+        """Route (P, 2) map frame from cell ``src`` to a random goal, and whether it goes ahead.
+
+        With a ``heading``, goals are first sought with the half disc behind the source
+        blocked; when that leaves nowhere to go or the route still doubles back (a hairpin
+        around the blocked half disc), any direction is allowed. "Ahead" means the route's
+        first metres stay within 100 degrees of ``heading``; otherwise the robot must stop and
+        turn.
+        """
+        for blocked in [True, False] if heading is not None else [False]:
+            search = self._search(src, heading if blocked else None)
+            length = search.length
+            lo, hi = self.cfg.goal_distance
+            cand = np.flatnonzero((length >= max(lo, self.min_route)) & (length <= hi))
+            if cand.size == 0:
+                far = length[np.isfinite(length)].max()
+                if far < self.min_route:
+                    continue
+                cand = np.flatnonzero(np.isfinite(length) & (length >= 0.5 * far))
+            goal = int(self.rng.choice(cand))
+            w = self.cm.cost.shape[1]
+            cells = trace_path(search.parent, goal // w, goal % w)
+            pulled = string_pull(self.cm.cost, (cells + 0.5).astype(np.float64))
+            route = _densify(self.cm.cell_to_world(pulled), self.cm.resolution)
+            ahead = heading is not None and _goes_ahead(route, heading, 2 * self.cfg.lookahead)
+            if ahead or not blocked:
+                return route, ahead
+        raise MapError(
+            f"the traversable area around {self.cm.cell_to_world(np.add(src, 0.5))} is too "
+            f"small to drive: no goal is {self.min_route:.1f} m away"
+        )
+
+    def _search(self, src, heading):
+        cm = self.cm
+        if heading is None:
+            return dijkstra(cm.cost, src, cm.resolution, self.max_cost)
+        k = int(np.ceil(1.5 / cm.resolution))
+        r0, c0 = max(src[0] - k, 0), max(src[1] - k, 0)
+        r1, c1 = min(src[0] + k + 1, cm.cost.shape[0]), min(src[1] + k + 1, cm.cost.shape[1])
+        rows, cols = np.mgrid[r0:r1, c0:c1]
+        dr, dc = rows - src[0], cols - src[1]
+        behind = (dc * np.cos(heading) + dr * np.sin(heading) < -0.5) & (dr**2 + dc**2 <= k * k)
+        saved = cm.cost[r0:r1, c0:c1].copy()
+        cm.cost[r0:r1, c0:c1][behind] = np.inf
+        try:
+            return dijkstra(cm.cost, src, cm.resolution, self.max_cost)
+        finally:
+            cm.cost[r0:r1, c0:c1] = saved
+
+
+def _schedule(cfg: RobotConfig, t: np.ndarray, rng: np.random.Generator):
+    """Per-tick cruise speed (N,), stop flags (N,) and process noise (N, 2)."""
+    duration = t[-1] + 1.0
+    n_change = int(duration / cfg.speed_change_interval * 3) + 10
+    changes = np.cumsum(rng.exponential(cfg.speed_change_interval, n_change))
+    speeds = rng.uniform(*cfg.speed_range, n_change + 1)
+    v_target = speeds[np.searchsorted(changes, t)]
+    stopped = np.zeros(len(t), dtype=bool)
+    if cfg.stop_rate > 0:
+        n_stop = int(duration * cfg.stop_rate * 3) + 10
+        starts = np.cumsum(rng.exponential(1.0 / cfg.stop_rate, n_stop))
+        ends = starts + rng.uniform(*cfg.stop_duration, n_stop)
+        marks = np.zeros(len(t) + 1, dtype=np.int64)
+        np.add.at(marks, np.searchsorted(t, starts), 1)
+        np.add.at(marks, np.searchsorted(t, ends), -1)
+        stopped = np.cumsum(marks)[:-1] > 0
+    noise = rng.standard_normal((len(t), 2)) * np.asarray(cfg.process_noise)
+    return v_target, stopped, noise
+
+
+def drive(m: SemanticMap, cfg: RobotConfig, n_lidar_frames: int, seed: int) -> Drive:
+    """Drive the robot through ``m`` long enough for ``n_lidar_frames`` lidar frames.
+
+    The robot starts on a random free cell, heading along its first route at cruise speed
+    (as if cut from a longer drive). Deterministic for a given seed. Raises MapError when the
+    map offers no traversable area for the profile, or none wide enough for the robot.
+    """
+    if n_lidar_frames < 1:
+        raise ValueError(f"n_lidar_frames must be >= 1, got {n_lidar_frames}")
+    m.require_traversable(cfg.profile)
+    rng = np.random.default_rng(seed)
+    router = _Router(m, cfg, rng)
+    dt = 1.0 / cfg.sim_rate
+    per_odom = round(cfg.sim_rate / cfg.odom_rate)
+    per_lidar = round(cfg.sim_rate / cfg.lidar_rate)
+    k_first = math.ceil(cfg.first_lidar_time * cfg.sim_rate - 1e-9)
+    n_ticks = k_first + (n_lidar_frames - 1) * per_lidar + 1
+    t = np.arange(n_ticks) * dt
+    v_target, stopped, noise = _schedule(cfg, t, rng)
+
+    route = router.first_route()
+    ahead_pt = route[min(np.searchsorted(_arc(route), cfg.lookahead), len(route) - 1)]
+    yaw0 = math.atan2(ahead_pt[1] - route[0, 1], ahead_pt[0] - route[0, 0])
+    poses = np.zeros((n_ticks, 3))
+    vel = np.zeros((n_ticks, 2))
+    poses[0] = (route[0, 0], route[0, 1], yaw0)
+    state = np.array([route[0, 0], route[0, 1], yaw0, v_target[0], 0.0])
+    horizon = cfg.lookahead + cfg.speed_range[1] ** 2 / (2 * cfg.max_accel) + 1.0
+    stop_at_end, pending = False, route
+    k = 0
+    while k < n_ticks - 1:
+        k, idx = _follow(
+            route,
+            _turn_speed_cap(route, cfg.lookahead, cfg.max_yaw_rate),
+            stop_at_end,
+            horizon,
+            k,
+            state,
+            poses,
+            vel,
+            v_target,
+            stopped,
+            noise,
+            dt,
+            cfg.lookahead,
+            cfg.max_yaw_rate,
+            cfg.max_accel,
+            cfg.max_yaw_accel,
+            _GOAL_TOLERANCE,
+        )
+        if k >= n_ticks - 1:
+            break
+        if stop_at_end:
+            route, stop_at_end = pending, False
+            continue
+        end = np.floor(router.cm.world_to_cell(route[-1])).astype(int)
+        s = _arc(route)
+        back = route[np.searchsorted(s, s[-1] - 1.0)]  # heading over the last metre
+        heading = math.atan2(route[-1, 1] - back[1], route[-1, 0] - back[0])
+        nxt, ahead = router.route((int(end[0]), int(end[1])), heading)
+        if ahead:
+            route = np.concatenate([route[idx:], nxt[1:]])
+        else:
+            route, stop_at_end, pending = route[idx:], True, nxt
+    vel[-1] = state[3:5]
+
+    odom_idx = np.arange(0, n_ticks, per_odom)
+    odom = vel[odom_idx] + rng.standard_normal((len(odom_idx), 2)) * np.asarray(cfg.odom_noise)
+    lidar_idx = k_first + np.arange(n_lidar_frames) * per_lidar
+    return Drive(t, poses, t[odom_idx], odom, t[lidar_idx], poses[lidar_idx].copy())
+
+
+def _densify(pts: np.ndarray, step: float) -> np.ndarray:
+    """Polyline (K, 2) resampled to points at most ``step`` apart, keeping both ends."""
+    s = _arc(pts)
+    q = np.linspace(0.0, s[-1], max(int(np.ceil(s[-1] / step)), 1) + 1)
+    return _point_at(pts, s, q)
+
+
+def _point_at(pts: np.ndarray, s: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Points (Q, 2) at arc lengths q (Q,) along a polyline (K, 2) with arc lengths s (K,)."""
+    return np.stack([np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])], axis=-1)
+
+
+def _arc(pts: np.ndarray) -> np.ndarray:
+    """Cumulative arc length (K,) [m] of a polyline (K, 2)."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+
+
+def _goes_ahead(route: np.ndarray, heading: float, dist: float) -> bool:
+    """True if every route point within ``dist`` m (arc) lies within 100 deg of ``heading``."""
+    s = _arc(route)
+    rel = route[(s <= dist) & (s > 0.5)] - route[0]
+    if len(rel) == 0:
+        return True
+    dev = np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - heading)))
+    return bool(np.all(np.abs(dev) <= np.radians(100.0)))
+
+
+def _turn_speed_cap(route: np.ndarray, chord: float, max_w: float) -> np.ndarray:
+    """Speed limit (P,) [m/s] that keeps the yaw rate within max_w through the route's turns.
+
+    Curvature at each point = heading change between the chords to the points ``chord`` m
+    before and after it, divided by ``chord``: the scale at which pure pursuit smooths turns.
+    """
+    s = _arc(route)
+    before, after = _point_at(route, s, s - chord), _point_at(route, s, s + chord)
+    h0 = np.arctan2(route[:, 1] - before[:, 1], route[:, 0] - before[:, 0])
+    h1 = np.arctan2(after[:, 1] - route[:, 1], after[:, 0] - route[:, 0])
+    turn = np.abs(np.angle(np.exp(1j * (h1 - h0))))
+    turn[(s < chord) | (s > s[-1] - chord)] = 0.0  # a chord would be cut short
+    return max_w * chord / np.maximum(turn, 1e-6)

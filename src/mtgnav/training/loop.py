@@ -1,0 +1,766 @@
+"""The training loop: AdamW, per-epoch validation, CSV/TensorBoard logs, exact resume, DDP.
+
+A run folder (``TrainConfig.out``) holds::
+
+    config.yaml          the complete TrainConfig of the run
+    metrics.csv          step, epoch, minutes, train/<loss terms>, val/<loss terms and metrics>
+    tensorboard/         the same scalars, when TensorBoard is installed
+    checkpoints/last/    the newest state, with optimiser and RNG states for ``resume``
+    checkpoints/best/    the weights with the highest validation coverage rate
+
+Resuming restores weights, optimiser, position (epoch, batch within it, step) and the RNG
+states of every rank; the epoch's sample order is a function of (seed, epoch), so a resumed run
+replays exactly the batches a straight run would have seen. Started by ``torchrun`` (env
+``WORLD_SIZE`` > 1) it trains with DistributedDataParallel: gloo on CPU, NCCL on CUDA, and only
+rank 0 writes files.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import logging
+import math
+import os
+import random
+import time
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch import nn
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader, Dataset, DistributedSampler
+from tqdm import tqdm
+
+from mtgnav._io import atomic_write_text
+from mtgnav.config import ConfigError, load_yaml, save_yaml, to_dict
+from mtgnav.data.dataset import collate
+from mtgnav.data.localgrid import LocalGridConfig
+from mtgnav.models import compute_loss, make_model
+from mtgnav.training.checkpoint import (
+    CheckpointError,
+    DatasetInfo,
+    load_optimizer,
+    load_state_tensors,
+    load_weights,
+    read_meta,
+    save_checkpoint,
+)
+from mtgnav.training.config import TrainConfig, load_train_config, train_config_from_data
+
+log = logging.getLogger(__name__)
+
+StepCallback = Callable[[int, nn.Module], None]
+
+
+class TrainingDiverged(RuntimeError):
+    """The loss or the gradients became non-finite or exceeded ``explode_threshold``."""
+
+
+@dataclass
+class TrainResult:
+    """Outcome of ``train``: where the checkpoints are and how the run ended."""
+
+    out: Path
+    last: Path
+    best: Path | None
+    step: int
+    epoch: int  # completed epochs
+    stopped: str  # 'epochs', 'max_steps' or 'max_minutes'
+    minutes: float  # training time, summed over resumes
+    metrics: dict[str, float] = field(default_factory=dict)  # last validation
+    best_coverage: float | None = None
+    model: nn.Module | None = field(default=None, repr=False)  # trained model (unwrapped)
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation metrics (the evaluation package has the full set).
+
+
+def trajectory_metrics(
+    trajectories: torch.Tensor,
+    gt_paths: torch.Tensor,
+    gt_mask: torch.Tensor,
+    dist_field: torch.Tensor,
+    grid: LocalGridConfig,
+) -> dict[str, torch.Tensor]:
+    """Sums behind two quick validation metrics of one batch.
+
+    trajectories (B, K, T, 2) and gt_paths (B, G, T', 2) in the robot frame [m]; gt_mask (B, G);
+    dist_field (B, H, W) signed distance to non-traversable ground [m]. Returns sums and counts:
+    ``coverage``/``n_gt``: exp(-min_k d_h(tau_k, gt_g)) over valid ground-truth paths, with d_h
+    the average Hausdorff distance (paper Eq. hausdorff); ``nontraversable``/``n_waypoints``:
+    generated waypoints on cells with distance <= 0 or outside the grid.
+    """
+    traj = trajectories.float()
+    gt = gt_paths.float()
+    d = torch.linalg.vector_norm(
+        traj[:, :, None, :, None, :] - gt[:, None, :, None, :, :], dim=-1
+    )  # (B, K, G, T, T')
+    d_h = 0.5 * (d.amin(dim=3).mean(dim=-1) + d.amin(dim=4).mean(dim=-1))  # (B, K, G)
+    nearest = d_h.amin(dim=1)  # (B, G)
+    mask = gt_mask.bool()
+    coverage = torch.exp(-nearest)[mask].sum()
+
+    h, w = dist_field.shape[-2:]
+    row = torch.floor((traj[..., 0] - grid.x_range[0]) / grid.resolution).long()  # (B, K, T)
+    col = torch.floor((traj[..., 1] - grid.y_range[0]) / grid.resolution).long()
+    inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
+    b = torch.arange(traj.shape[0], device=traj.device)[:, None, None].expand_as(row)
+    value = dist_field[b, row.clamp(0, h - 1), col.clamp(0, w - 1)]
+    bad = ~inside | (value <= 0)
+    return {
+        "coverage": coverage,
+        "n_gt": mask.sum().to(coverage.dtype),
+        "nontraversable": bad.sum().to(coverage.dtype),
+        "n_waypoints": torch.tensor(float(bad.numel()), device=traj.device),
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# Distributed helpers.
+
+
+@dataclass
+class _Dist:
+    rank: int = 0
+    world: int = 1
+    local_rank: int = 0
+    created: bool = False  # this call initialised the process group (and must destroy it)
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+
+def _resolve_device(cfg: TrainConfig, local_rank: int) -> torch.device:
+    name = cfg.device
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise ConfigError(f"device {cfg.device!r} requested but CUDA is not available")
+        if name == "cuda":
+            name = f"cuda:{local_rank}"
+        torch.cuda.set_device(torch.device(name))
+    return torch.device(name)
+
+
+def _init_distributed(cfg: TrainConfig) -> tuple[_Dist, torch.device]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return _Dist(), _resolve_device(cfg, 0)
+    local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+    device = _resolve_device(cfg, local_rank)
+    created = not dist.is_initialized()
+    if created:
+        dist.init_process_group(backend="nccl" if device.type == "cuda" else "gloo")
+    return _Dist(dist.get_rank(), dist.get_world_size(), local_rank, created), device
+
+
+def _any(flag: bool, dst: _Dist, device: torch.device) -> bool:
+    """True on every rank when ``flag`` is true on any (keeps ranks in lock step)."""
+    if dst.world == 1:
+        return flag
+    t = torch.tensor([1.0 if flag else 0.0], device=device)
+    dist.all_reduce(t, op=dist.ReduceOp.MAX)
+    return bool(t.item() > 0)
+
+
+def _sum(values: dict[str, torch.Tensor], dst: _Dist, device: torch.device) -> dict[str, float]:
+    keys = sorted(values)
+    t = torch.stack([values[k].detach().to(device, torch.float64) for k in keys])
+    if dst.world > 1:
+        dist.all_reduce(t, op=dist.ReduceOp.SUM)
+    return dict(zip(keys, t.tolist(), strict=True))
+
+
+# ---------------------------------------------------------------------------------------------
+# RNG state as tensors (no pickle).
+
+
+# NumPy's legacy global generator is seeded and saved too: data code may draw from it.
+
+
+def _seed_all(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed % 2**32)  # noqa: NPY002
+    torch.manual_seed(seed)
+
+
+def _rng_tensors(device: torch.device) -> dict[str, torch.Tensor]:
+    """This process's RNG states (Python, NumPy, torch CPU and CUDA) as tensors."""
+    version, internal, gauss = random.getstate()
+    _, keys, pos, has_gauss, cached = np.random.get_state()  # noqa: NPY002
+    out = {
+        "python": torch.tensor([version, *internal], dtype=torch.int64),
+        "python_gauss": torch.tensor([gauss is not None, gauss or 0.0], dtype=torch.float64),
+        "numpy": torch.from_numpy(np.asarray(keys, np.int64)),
+        "numpy_meta": torch.tensor([pos, has_gauss, cached], dtype=torch.float64),
+        "torch": torch.get_rng_state(),
+    }
+    if device.type == "cuda":
+        out["cuda"] = torch.cuda.get_rng_state(device)
+    return out
+
+
+def _set_rng(states: Mapping[str, torch.Tensor], device: torch.device) -> None:
+    py = states["python"].tolist()
+    has_gauss, gauss = states["python_gauss"].tolist()
+    random.setstate((int(py[0]), tuple(int(v) for v in py[1:]), gauss if has_gauss else None))
+    pos, np_has_gauss, cached = states["numpy_meta"].tolist()
+    keys = states["numpy"].numpy().astype(np.uint32)
+    np.random.set_state(("MT19937", keys, int(pos), int(np_has_gauss), float(cached)))  # noqa: NPY002
+    torch.set_rng_state(states["torch"])
+    if device.type == "cuda" and "cuda" in states:
+        torch.cuda.set_rng_state(states["cuda"], device)
+
+
+def _gather_rng(dst: _Dist, device: torch.device) -> dict[str, torch.Tensor]:
+    """RNG states of all ranks, keyed ``rank<r>.<name>`` (a collective when distributed)."""
+    local = _rng_tensors(device)
+    if dst.world == 1:
+        return {f"rank0.{k}": v for k, v in local.items()}
+    comm = device if device.type == "cuda" else torch.device("cpu")
+    out = {}
+    for name in sorted(local):
+        t = local[name].to(comm)
+        parts = [torch.empty_like(t) for _ in range(dst.world)]
+        dist.all_gather(parts, t)
+        out.update({f"rank{r}.{name}": p.cpu() for r, p in enumerate(parts)})
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Logs.
+
+
+class _Log:
+    """metrics.csv (and TensorBoard when installed); a no-op on ranks other than 0."""
+
+    def __init__(self, out: Path, enabled: bool, tensorboard: bool, resume_step: int | None):
+        self.path = out / "metrics.csv"
+        self.enabled = enabled
+        self.columns: list[str] | None = None
+        self.tb = None
+        if not enabled:
+            return
+        if resume_step is not None and self.path.exists():
+            self._truncate(resume_step)
+        if tensorboard:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+            except ImportError:
+                log.info("TensorBoard is not installed; logging to %s only", self.path)
+            else:
+                self.tb = SummaryWriter(str(out / "tensorboard"), purge_step=resume_step)
+
+    def _truncate(self, step: int) -> None:
+        """Drop rows logged after the checkpoint being resumed (they will be logged again)."""
+        with open(self.path, newline="") as f:
+            reader = csv.DictReader(f)
+            self.columns = list(reader.fieldnames or []) or None
+            rows = []
+            for row in reader:
+                try:
+                    if int(row["step"]) <= step:
+                        rows.append(row)
+                except (KeyError, TypeError, ValueError):
+                    continue
+        if self.columns is None:
+            return
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, self.columns, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+        atomic_write_text(self.path, buf.getvalue())
+
+    def write(self, row: dict[str, Any], loss_keys: Iterable[str]) -> None:
+        if not self.enabled:
+            return
+        if self.columns is None:
+            keys = sorted(loss_keys)
+            self.columns = (
+                ["step", "epoch", "minutes"]
+                + [f"train/{k}" for k in keys]
+                + [f"val/{k}" for k in keys]
+                + ["val/coverage", "val/nontraversable"]
+            )
+            with open(self.path, "w", newline="") as f:
+                csv.DictWriter(f, self.columns, lineterminator="\n").writeheader()
+        with open(self.path, "a", newline="") as f:
+            writer = csv.DictWriter(f, self.columns, extrasaction="ignore", lineterminator="\n")
+            writer.writerow({k: f"{v:.6g}" if isinstance(v, float) else v for k, v in row.items()})
+        if self.tb is not None:
+            for key, value in row.items():
+                if "/" in key:
+                    self.tb.add_scalar(key, value, row["step"])
+
+    def close(self) -> None:
+        if self.tb is not None:
+            self.tb.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Training.
+
+
+def _to_device(batch: Mapping[str, Any], device: torch.device) -> dict[str, Any]:
+    return {
+        k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v
+        for k, v in batch.items()
+    }
+
+
+def validate(
+    model: nn.Module,
+    loader: Iterable[Mapping[str, Any]],
+    cfg: TrainConfig,
+    grid: LocalGridConfig,
+    device: torch.device,
+    dst: _Dist | None = None,
+    loss_keys: Iterable[str] = (),
+) -> dict[str, float]:
+    """Validation loss terms and metrics over ``loader`` (summed over ranks when distributed).
+
+    Generation is deterministic (eval mode, fixed noise: ``model(batch, sample=False)``), so the
+    numbers depend only on the weights and no RNG stream is consumed. ``loss_keys`` lists the
+    loss terms up front, so that a rank without validation samples still joins the sum.
+    """
+    dst = dst or _Dist()
+    was_training = model.training
+    model.eval()
+    names = ["coverage", "n_gt", "nontraversable", "n_waypoints", "n_samples"]
+    sums = {k: torch.zeros((), dtype=torch.float64) for k in names}
+    sums.update({f"loss/{k}": torch.zeros((), dtype=torch.float64) for k in loss_keys})
+    with torch.no_grad():
+        for raw in loader:
+            batch = _to_device(raw, device)
+            out = model(batch, sample=False)
+            _, logs = compute_loss(out, batch, cfg.loss, grid)
+            n = float(batch["gt_paths"].shape[0])
+            parts = trajectory_metrics(
+                out.trajectories, batch["gt_paths"], batch["gt_mask"], batch["dist_field"], grid
+            )
+            parts.update({f"loss/{k}": torch.tensor(float(v) * n) for k, v in logs.items()})
+            parts["n_samples"] = torch.tensor(n)
+            for k, v in parts.items():
+                sums[k] = sums.get(k, 0.0) + v.detach().to("cpu", torch.float64)
+    model.train(was_training)
+    total = _sum(sums, dst, device)
+    if total["n_samples"] == 0:
+        return {}
+    metrics = {k[5:]: v / total["n_samples"] for k, v in total.items() if k.startswith("loss/")}
+    metrics["coverage"] = total["coverage"] / max(total["n_gt"], 1.0)
+    metrics["nontraversable"] = total["nontraversable"] / max(total["n_waypoints"], 1.0)
+    return metrics
+
+
+def _open_datasets(cfg: TrainConfig) -> tuple[Dataset, Dataset]:
+    from mtgnav.data.dataset import MTGDataset
+
+    if not cfg.data:
+        raise ConfigError("data: set the dataset folder (data=PATH)")
+    return MTGDataset(cfg.data, "train"), MTGDataset(cfg.data, "val")
+
+
+def _config_changes(saved: Any, now: Any, prefix: str = "") -> list[tuple[str, Any, Any]]:
+    """(dotted key, saved value, new value) of every field that differs."""
+    if isinstance(saved, dict) and isinstance(now, dict):
+        changes = []
+        for k in sorted(set(saved) | set(now)):
+            changes += _config_changes(saved.get(k), now.get(k), f"{prefix}{k}.")
+        return changes
+    return [] if saved == now else [(prefix[:-1], saved, now)]
+
+
+class _Trainer:
+    """State of one run; ``train`` drives it."""
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        resume: bool,
+        datasets: tuple[Dataset, Dataset] | None,
+        on_step: StepCallback | None,
+        dst: _Dist,
+        device: torch.device,
+    ):
+        self.cfg = cfg
+        self.on_step = on_step
+        self.out = Path(cfg.out)
+        self.last_path = self.out / "checkpoints" / "last"
+        self.best_path = self.out / "checkpoints" / "best"
+        self.dst, self.device = dst, device
+        self.logger: _Log | None = None
+        self.train_ds, self.val_ds = datasets if datasets is not None else _open_datasets(cfg)
+        self.info = DatasetInfo.of(self.train_ds)
+        self.grid = self.info.grid
+
+        _seed_all(cfg.seed)  # the same initial weights on every rank
+        self.model = make_model(cfg.model, self.info.geometry, self.grid).to(self.device)
+        self.optimizer = torch.optim.AdamW(
+            self.model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
+        )
+        self.step = 0
+        self.epoch = 0  # epochs completed; the current one has index self.epoch
+        self.batch_in_epoch = 0
+        self.minutes_before = 0.0
+        self.best_coverage: float | None = None
+        self.metrics: dict[str, float] = {}
+        self.last_saved: int | None = None
+        self.loss_keys: list[str] = []
+        self.pending: dict[str, float] = {}  # train losses summed since the last metrics row
+        self.n_pending = 0
+        self.sampler = DistributedSampler(
+            self.train_ds,
+            num_replicas=self.dst.world,
+            rank=self.dst.rank,
+            shuffle=True,
+            seed=cfg.seed,
+        )
+        per_rank = len(self.sampler)
+        # A partial last batch is dropped, unless it is the only one.
+        self.drop_last = per_rank >= cfg.batch_size
+        self.n_batches = per_rank // cfg.batch_size if self.drop_last else min(per_rank, 1)
+        if self.n_batches == 0:
+            raise ConfigError(f"the training split of {cfg.data or 'the dataset'} is empty")
+
+        rng = None
+        if resume:
+            rng = self._resume()
+        else:
+            if self.last_path.exists() or (self.out / "checkpoints" / ".old-last").exists():
+                raise ConfigError(
+                    f"{self.out} already holds a run; resume it (--resume) or choose another out"
+                )
+            if cfg.init_from:
+                meta = load_weights(self.model, cfg.init_from)
+                log.info("initialised weights from %s (step %d)", meta.path, meta.step)
+        self._set_rank_rng(rng)
+        self.ddp = (
+            DistributedDataParallel(
+                self.model, device_ids=[self.device.index] if self.device.type == "cuda" else None
+            )
+            if self.dst.world > 1
+            else None
+        )
+        if self.dst.main:
+            self.out.mkdir(parents=True, exist_ok=True)
+            save_yaml(cfg, self.out / "config.yaml")
+        self.logger = _Log(self.out, self.dst.main, cfg.tensorboard, self.step if resume else None)
+        self.t0 = time.monotonic()
+
+    def _resume(self) -> dict[str, torch.Tensor]:
+        try:
+            meta = read_meta(self.last_path)
+        except CheckpointError as e:
+            raise CheckpointError(f"cannot resume the run in {self.out}: {e}") from e
+        changes = _config_changes(to_dict(meta.config), to_dict(self.cfg))
+        text = {key: f"{key}: {a!r} -> {b!r}" for key, a, b in changes}
+        fixed = [t for key, t in text.items() if key.split(".")[0] in ("model", "loss", "variant")]
+        if fixed:
+            raise CheckpointError(
+                f"{meta.path}: cannot resume with another model or loss: {'; '.join(fixed)}"
+            )
+        if changes and self.dst.main:
+            log.warning(
+                "resuming %s with changed settings: %s", meta.path, "; ".join(text.values())
+            )
+        if meta.dataset.manifest_id != self.info.manifest_id:
+            raise CheckpointError(
+                f"{meta.path} was trained on dataset {meta.dataset.manifest_id}; "
+                f"{self.cfg.data or 'the dataset given'} is {self.info.manifest_id}"
+            )
+        state = meta.state
+        self.step, self.epoch = meta.step, meta.epoch
+        self.batch_in_epoch = int(state.get("batch_in_epoch", 0))
+        layout = (state.get("world_size"), state.get("batch_size"), state.get("n_batches"))
+        if self.batch_in_epoch and layout != (self.dst.world, self.cfg.batch_size, self.n_batches):
+            raise CheckpointError(
+                f"{meta.path} stopped inside an epoch with (world size, batch size, batches) "
+                f"{layout}; resume it with the same, not "
+                f"{(self.dst.world, self.cfg.batch_size, self.n_batches)}"
+            )
+        self.minutes_before = float(state.get("minutes", 0.0))
+        self.best_coverage = state.get("best_coverage")
+        self.pending = dict(state.get("log_pending", {}))
+        self.n_pending = int(state.get("log_pending_steps", 0))
+        self.metrics = dict(meta.metrics)
+        self.last_saved = self.step
+        load_weights(self.model, meta.path, verify=False)
+        load_optimizer(self.optimizer, self.model, meta.path)
+        if self.dst.main:
+            log.info("resuming %s at step %d (epoch %d)", meta.path, self.step, self.epoch + 1)
+        return load_state_tensors(meta.path)
+
+    def _set_rank_rng(self, rng: Mapping[str, torch.Tensor] | None) -> None:
+        """Give each rank its own stream: restored on resume, else seeded by rank."""
+        prefix = f"rank{self.dst.rank}."
+        mine = {k[len(prefix) :]: v for k, v in (rng or {}).items() if k.startswith(prefix)}
+        if mine:
+            _set_rng(mine, self.device)
+        else:
+            if rng is not None:
+                log.warning("no saved RNG state for rank %d; reseeding it", self.dst.rank)
+            _seed_all(self.cfg.seed + 1 + self.dst.rank + 1_000_003 * self.step)
+
+    def _row(self) -> dict[str, Any]:
+        """Step, fractional epoch and minutes: the first columns of a metrics.csv row."""
+        progress = self.epoch + self.batch_in_epoch / self.n_batches
+        return {"step": self.step, "epoch": round(progress, 4), "minutes": self.minutes}
+
+    @property
+    def minutes(self) -> float:
+        return self.minutes_before + (time.monotonic() - self.t0) / 60.0
+
+    def _loader(self, dataset: Dataset, indices: list[int], worker_seed: int, drop: bool):
+        # The order is ``indices``; the generator only seeds the workers (and keeps the loader
+        # from drawing on the global RNG, which would shift the model's noise on resume).
+        generator = torch.Generator().manual_seed(worker_seed)
+        return DataLoader(
+            dataset,
+            batch_size=self.cfg.batch_size,
+            sampler=indices,
+            collate_fn=collate,
+            num_workers=self.cfg.num_workers,
+            drop_last=drop,
+            generator=generator,
+            pin_memory=self.device.type == "cuda",
+        )
+
+    def _val_loader(self):
+        if len(self.val_ds) == 0:
+            return None
+        indices = list(range(self.dst.rank, len(self.val_ds), self.dst.world))
+        return self._loader(self.val_ds, indices, self.cfg.seed, drop=False)
+
+    def _save_last(self) -> None:
+        rng = _gather_rng(self.dst, self.device)  # collective: every rank calls it
+        if self.dst.main:
+            save_checkpoint(
+                self.last_path,
+                self.model,
+                self.cfg,
+                self.info,
+                step=self.step,
+                epoch=self.epoch,
+                metrics=self.metrics,
+                optimizer=self.optimizer,
+                state={
+                    "batch_in_epoch": self.batch_in_epoch,
+                    "n_batches": self.n_batches,
+                    "batch_size": self.cfg.batch_size,
+                    "world_size": self.dst.world,
+                    "minutes": self.minutes,
+                    "best_coverage": self.best_coverage,
+                    "log_pending": self.pending,
+                    "log_pending_steps": self.n_pending,
+                },
+                state_tensors=rng,
+            )
+        self.last_saved = self.step
+
+    def _validate(self) -> None:
+        loader = self._val_loader()
+        if loader is None:
+            return
+        self.metrics = validate(
+            self.model, loader, self.cfg, self.grid, self.device, self.dst, self.loss_keys
+        )
+        if not self.metrics:
+            return
+        cov = self.metrics["coverage"]
+        row = self._row()
+        row.update({f"val/{k}": v for k, v in self.metrics.items()})
+        self.logger.write(row, self.loss_keys)
+        if self.dst.main:
+            log.info(
+                "epoch %d step %d: val loss %.4g coverage %.3f nontraversable %.3f",
+                self.epoch,
+                self.step,
+                self.metrics.get("total", float("nan")),
+                cov,
+                self.metrics["nontraversable"],
+            )
+        if self.best_coverage is None or cov > self.best_coverage:
+            self.best_coverage = cov
+            if self.dst.main:
+                save_checkpoint(
+                    self.best_path,
+                    self.model,
+                    self.cfg,
+                    self.info,
+                    step=self.step,
+                    epoch=self.epoch,
+                    metrics=self.metrics,
+                )
+
+    def _diverged(self, what: str) -> TrainingDiverged:
+        where = (
+            f"{self.last_path} (step {self.last_saved}) is the last good checkpoint"
+            if self.last_saved is not None
+            else "no checkpoint had been written yet"
+        )
+        return TrainingDiverged(
+            f"training stopped at step {self.step + 1} (epoch {self.epoch + 1}): {what}; {where}"
+        )
+
+    def _train_step(self, batch: dict[str, Any]) -> dict[str, float]:
+        net = self.ddp or self.model
+        out = net(batch)
+        loss, logs = compute_loss(out, batch, self.cfg.loss, self.grid)
+        value = float(loss.detach())
+        bad = not math.isfinite(value) or value > self.cfg.explode_threshold
+        if _any(bad, self.dst, self.device):
+            raise self._diverged(
+                f"loss is {value:.6g} (explode_threshold {self.cfg.explode_threshold:g})"
+                if bad
+                else "the loss exploded on another rank"
+            )
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        clip = self.cfg.grad_clip if self.cfg.grad_clip is not None else float("inf")
+        norm = float(torch.nn.utils.clip_grad_norm_(self.model.parameters(), clip))
+        if not math.isfinite(norm):
+            raise self._diverged(f"gradient norm is {norm} (loss {value:.6g})")
+        self.optimizer.step()
+        return {"total": value, **{k: float(v) for k, v in logs.items() if k != "total"}}
+
+    def run(self) -> TrainResult:
+        cfg = self.cfg
+        stopped: str | None = None
+        while stopped is None:
+            if self.epoch >= cfg.epochs:
+                stopped = "epochs"
+                break
+            if cfg.max_steps is not None and self.step >= cfg.max_steps:
+                stopped = "max_steps"
+                break
+            self.sampler.set_epoch(self.epoch)
+            order = list(self.sampler)[self.batch_in_epoch * cfg.batch_size :]
+            seed = cfg.seed * 7919 + self.epoch
+            loader = self._loader(self.train_ds, order, seed, self.drop_last)
+            bar = tqdm(
+                loader,
+                total=self.n_batches - self.batch_in_epoch,
+                desc=f"epoch {self.epoch + 1}/{cfg.epochs}",
+                disable=not (self.dst.main and cfg.progress),
+                leave=False,
+                dynamic_ncols=True,
+            )
+            for raw in bar:
+                logs = self._train_step(_to_device(raw, self.device))
+                self.step += 1
+                self.batch_in_epoch += 1
+                if not self.loss_keys:
+                    self.loss_keys = sorted(logs)
+                for k, v in logs.items():
+                    self.pending[k] = self.pending.get(k, 0.0) + v
+                self.n_pending += 1
+                bar.set_postfix(loss=f"{logs['total']:.4g}", refresh=False)
+                if self.step % cfg.log_every == 0:
+                    row = self._row()
+                    row.update({f"train/{k}": v / self.n_pending for k, v in self.pending.items()})
+                    self.logger.write(row, self.loss_keys)
+                    self.pending, self.n_pending = {}, 0
+                epoch_end = self.batch_in_epoch >= self.n_batches
+                if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0 and not epoch_end:
+                    self._save_last()
+                if self.on_step is not None:
+                    self.on_step(self.step, self.model)
+                if cfg.max_steps is not None and self.step >= cfg.max_steps:
+                    stopped = "max_steps"
+                elif cfg.max_minutes is not None and self.minutes >= cfg.max_minutes:
+                    stopped = "max_minutes"
+                if _any(stopped is not None, self.dst, self.device):
+                    stopped = stopped or "max_minutes"
+                    break
+            bar.close()
+            validated = False
+            if self.batch_in_epoch >= self.n_batches:
+                self.epoch += 1
+                self.batch_in_epoch = 0
+                if self.epoch % cfg.val_every == 0 or self.epoch >= cfg.epochs:
+                    self._validate()
+                    validated = True
+            if stopped is not None and not validated:
+                self._validate()
+                validated = True
+            if validated or self.last_saved != self.step:
+                self._save_last()
+        return TrainResult(
+            out=self.out,
+            last=self.last_path,
+            best=self.best_path if self.best_path.exists() else None,
+            step=self.step,
+            epoch=self.epoch,
+            stopped=stopped,
+            minutes=self.minutes,
+            metrics=dict(self.metrics),
+            best_coverage=self.best_coverage,
+            model=self.model,
+        )
+
+    def close(self) -> None:
+        if self.logger is not None:
+            self.logger.close()
+
+
+def train(
+    cfg: TrainConfig,
+    resume: bool = False,
+    *,
+    datasets: tuple[Dataset, Dataset] | None = None,
+    on_step: StepCallback | None = None,
+) -> TrainResult:
+    """Train ``cfg.model`` on ``cfg.data`` (or the given (train, val) datasets) into ``cfg.out``.
+
+    ``resume`` continues from ``<out>/checkpoints/last`` exactly where it stopped. Stops after
+    ``epochs``, ``max_steps`` or ``max_minutes``, whichever comes first, having saved ``last``
+    (and ``best`` whenever the validation coverage improved). A non-finite or exploding loss or
+    gradient raises ``TrainingDiverged`` without touching the last good checkpoint.
+    ``on_step(step, model)`` is called on every rank after every optimiser step.
+    """
+    dst, device = _init_distributed(cfg)
+    trainer = None
+    try:
+        trainer = _Trainer(cfg, resume, datasets, on_step, dst, device)
+        return trainer.run()
+    finally:
+        if trainer is not None:
+            trainer.close()
+        if dst.created and dist.is_initialized():
+            dist.destroy_process_group()
+
+
+def train_from_args(
+    config_path: str | None,
+    variant: str | None = None,
+    overrides: list[str] | None = None,
+    resume: bool = False,
+) -> TrainResult:
+    """What ``mtgnav train [--config FILE] [--variant NAME] [--resume] [key=value ...]`` runs.
+
+    Without a config file, a resumed run starts from the ``config.yaml`` of its run folder
+    (``out=...`` among the overrides names it), so ``--resume out=runs/x`` is enough.
+    """
+    overrides = list(overrides or [])
+    if variant is not None:
+        overrides.insert(0, f"variant={variant}")
+    if config_path is not None:
+        cfg = load_train_config(config_path, overrides)
+    elif resume:
+        probe = train_config_from_data({}, [o for o in overrides if o.startswith("out=")])
+        saved = Path(probe.out) / "config.yaml"
+        if not saved.is_file():
+            raise ConfigError(f"nothing to resume: {saved} does not exist (set out=RUN_FOLDER)")
+        cfg = load_yaml(TrainConfig, saved, overrides)
+    else:
+        cfg = train_config_from_data({}, overrides)
+    return train(cfg, resume=resume)

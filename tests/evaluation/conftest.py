@@ -1,0 +1,71 @@
+"""Hand-made scenes shared by the evaluation tests: flat ground, boxes, and a matching map."""
+
+import numpy as np
+import pytest
+
+from mtgnav.evaluation.harness import EvalFrame
+from mtgnav.evaluation.peers import arc_fan
+from mtgnav.evaluation.synthetic import box_observation
+from mtgnav.world.classes import Cls
+from mtgnav.world.grid import SemanticMap
+
+WALL = (6.0, 7.0, -4.0, 4.0, 2.0)  # wide wall ahead: (xmin, xmax, ymin, ymax, top) [m]
+POST = (6.0, 7.0, -1.5, 1.5, 2.0)  # narrow block ahead
+
+
+def box_world(boxes, res=0.1) -> SemanticMap:
+    """Sidewalk map of x in [-10, 30], y in [-30, 30] with buildings under the boxes; the map
+    frame equals the robot frame of pose (0, 0, 0)."""
+    origin = (-10.0, -30.0)
+    cls = np.full((int(60 / res), int(40 / res)), int(Cls.SIDEWALK), np.uint8)
+    m = SemanticMap(cls, res, origin, "boxes")
+    centres = m.cell_to_world(np.stack(np.indices(cls.shape), axis=-1))
+    for x0, x1, y0, y1, *_ in boxes:
+        inside = (
+            (centres[..., 0] >= x0) & (centres[..., 0] < x1)
+            & (centres[..., 1] >= y0) & (centres[..., 1] < y1)
+        )  # fmt: skip
+        m.classes[inside] = int(Cls.BUILDING)
+    return m
+
+
+def gt_arcs(bearings_deg) -> np.ndarray:
+    s = 15.0 * np.arange(1, 17) / 16
+    return arc_fan(np.deg2rad(np.asarray(bearings_deg, float)), 15.0, s).astype(np.float32)
+
+
+def box_frame(boxes, gt_bearings_deg, frame_id, v=0.0, w=0.0) -> EvalFrame:
+    return EvalFrame(
+        observation=box_observation(boxes, v=v, w=w),
+        pose=np.zeros(3),
+        gt_paths=gt_arcs(gt_bearings_deg).reshape(-1, 16, 2),
+        world=box_world(boxes),
+        profile="sidewalk",
+        frame_id=frame_id,
+    )
+
+
+@pytest.fixture(scope="session")
+def wall_obs():
+    return box_observation([WALL], v=1.0, w=0.3)
+
+
+@pytest.fixture(scope="session")
+def post_obs():
+    return box_observation([POST])
+
+
+@pytest.fixture(scope="session")
+def open_obs():
+    return box_observation(np.zeros((0, 5)))
+
+
+@pytest.fixture(scope="session")
+def frames():
+    """Three tiny frames: a block ahead (two gt arcs around it), open ground (three gt arcs),
+    and a frame without ground truth."""
+    return [
+        box_frame([POST], [-45.0, 45.0], "post/0", v=1.0),
+        box_frame([], [-40.0, 0.0, 40.0], "open/0"),
+        box_frame([WALL], [], "walled/0"),
+    ]

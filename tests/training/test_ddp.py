@@ -1,0 +1,31 @@
+import socket
+
+import torch
+import torch.multiprocessing as mp
+from safetensors.torch import load_file
+from synthetic_training import ddp_worker
+
+from mtgnav.training.checkpoint import load_state_tensors, read_meta
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_two_cpu_ranks_train_in_lock_step(tmp_path):
+    mp.spawn(ddp_worker, args=(2, free_port(), str(tmp_path)), nprocs=2, join=True)
+    a = load_file(tmp_path / "rank0.safetensors")
+    b = load_file(tmp_path / "rank1.safetensors")
+    assert a.keys() == b.keys()
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+    last = tmp_path / "run" / "checkpoints" / "last"
+    meta = read_meta(last)
+    # 16 samples over 2 ranks at batch 4: 2 steps per epoch, 2 epochs.
+    assert (meta.step, meta.epoch, meta.state["world_size"]) == (4, 2, 2)
+    saved = load_file(last / "model.safetensors")
+    assert all(torch.equal(saved[k], a[k]) for k in a)
+    rng = load_state_tensors(last)
+    assert not torch.equal(rng["rank0.torch"], rng["rank1.torch"])
