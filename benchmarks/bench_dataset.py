@@ -36,7 +36,7 @@ def stage_rates(cfg: DatasetConfig, frames: int) -> dict[str, float]:
     planner.plan(dr.lidar_poses[0])
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
-    for p, t in zip(dr.lidar_poses, dr.lidar_t):
+    for p, t in zip(dr.lidar_poses, dr.lidar_t, strict=False):
         lidar.scan(scene, p, crowd.cylinders(float(t)), rng)
     t1 = time.perf_counter()
     for p in dr.lidar_poses:

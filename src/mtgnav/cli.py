@@ -1,4 +1,4 @@
-"""Command-line interface: ``mtgnav <command> ...``; each handler is a thin call into the package."""
+"""Command-line interface: ``mtgnav <command> ...``; each handler is a thin call into mtgnav."""
 
 from __future__ import annotations
 
@@ -77,6 +77,45 @@ def cmd_world_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    from mtgnav.training import train_from_args
+
+    result = train_from_args(
+        str(args.config) if args.config else None, args.variant, args.overrides, args.resume
+    )
+    print(f"finished: {result}")
+    return 0
+
+
+DEFAULT_GENERATORS = ["mtg", "mtg1", "dlow", "cvae", "geometric", "library", "straight", "random"]
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from mtgnav.evaluation.harness import markdown_table
+    from mtgnav.evaluation.report import evaluate_dataset
+
+    summary = evaluate_dataset(
+        args.generator or DEFAULT_GENERATORS,
+        args.data,
+        args.split,
+        args.out,
+        max_frames=args.max_frames,
+        n_figure_frames=args.figure_frames,
+        seed=args.seed,
+    )
+    print(markdown_table(summary))
+    print(f"report: {args.out / 'report.md'}")
+    return 0
+
+
+def cmd_quickstart(args: argparse.Namespace) -> int:
+    from mtgnav.quickstart import quickstart
+
+    report = quickstart(args.out, train_minutes=args.train_minutes, retrain=args.retrain)
+    print(f"report: {report}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="mtgnav",
@@ -106,7 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Generate N procedural campus worlds, drive a simulated robot through each, "
         "record VLP-16 scans and odometry and compute ground-truth paths. Resumes when rerun.",
     )
-    q.add_argument("--worlds", type=int, default=20, help="number of worlds")
+    q.add_argument("--worlds", type=int, default=50, help="number of worlds")
     add_build_args(q)
     q.set_defaults(func=cmd_data_synth)
 
@@ -134,6 +173,46 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--json", action="store_true", help="print JSON")
     q.set_defaults(func=cmd_data_stats)
 
+    q = sub.add_parser(
+        "train",
+        help="train a generator (mtg, mtg1, dlow, cvae)",
+        description="Train from a YAML TrainConfig and/or a variant preset; key=value "
+        "overrides follow (e.g. data=data/default out=runs/mtg max_minutes=30 model.k=5).",
+    )
+    q.add_argument("--config", type=Path, help="YAML TrainConfig (partial files are fine)")
+    q.add_argument("--variant", choices=["mtg", "mtg1", "dlow", "cvae"], help="preset")
+    q.add_argument("--resume", action="store_true", help="continue the run in out=... ")
+    q.add_argument("overrides", nargs="*", metavar="KEY=VALUE")
+    q.set_defaults(func=cmd_train)
+
+    q = sub.add_parser(
+        "eval",
+        help="evaluate generators on a dataset split: Table I, figures, report",
+        description="Run generators (registry names: mtg, mtg1, dlow, cvae use the shipped "
+        "weights; geometric, library, straight, random, oracle; or checkpoint folders) on a "
+        "split and write results.json, per_frame.csv, table.md, figures and report.md.",
+    )
+    q.add_argument("--generator", action="append", help="name or checkpoint (repeatable)")
+    q.add_argument("--data", type=Path, required=True, help="dataset folder")
+    q.add_argument("--split", default="test", help="train, val, test or all")
+    q.add_argument("--out", type=Path, required=True, help="output folder")
+    q.add_argument("--max-frames", type=int, help="evaluate a random subset of this size")
+    q.add_argument("--figure-frames", type=int, default=2, help="frames per figure kind")
+    q.add_argument("--seed", type=int, default=0, help="seed of the frame subset")
+    q.set_defaults(func=cmd_eval)
+
+    q = sub.add_parser(
+        "quickstart",
+        help="small dataset -> shipped (or quickly trained) models -> evaluation report",
+        description="Build a small dataset of unseen procedural worlds, load the shipped "
+        "weights (or train briefly with --retrain), evaluate them beside the classical peers "
+        "and write the report with Table I and figures.",
+    )
+    q.add_argument("--out", type=Path, default=Path("runs/quickstart"))
+    q.add_argument("--retrain", action="store_true", help="train the four variants afresh")
+    q.add_argument("--train-minutes", type=float, default=2.0, help="per variant, with --retrain")
+    q.set_defaults(func=cmd_quickstart)
+
     world = sub.add_parser("world", help="generate and convert maps")
     wsub = world.add_subparsers(dest="world_command", required=True, metavar="SUBCOMMAND")
     q = wsub.add_parser("generate", help="write a procedural campus map (mtgnav YAML + PNG)")
@@ -148,11 +227,19 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from mtgnav.config import ConfigError
     from mtgnav.data.format import DatasetError
+    from mtgnav.training import CheckpointError, TrainingDiverged
     from mtgnav.world.grid import MapError
 
     try:
         return args.func(args)
-    except (ConfigError, DatasetError, MapError, FileNotFoundError) as e:
+    except (
+        ConfigError,
+        DatasetError,
+        MapError,
+        CheckpointError,
+        TrainingDiverged,
+        FileNotFoundError,
+    ) as e:
         print(f"mtgnav: error: {e}", file=sys.stderr)
         return 2
 

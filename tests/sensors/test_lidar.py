@@ -91,6 +91,17 @@ def test_rays_pass_under_canopy_and_hit_it_at_its_height(bottom):
         assert scan.ranges[15, j] == pytest.approx(horizontal(lidar, 5.0, 15, j), abs=1e-3)
 
 
+def test_shallow_ring_rises_into_a_far_canopy():
+    d = layers(200, 1000)
+    d["canopy_bottom"][:, 450:950] = 2.0  # x in [45, 95) m, far beyond the ground hits
+    d["canopy_top"][:, 450:950] = 4.0
+    lidar = Lidar(CLEAN)
+    scan = lidar.scan(Scene(**d), (5.0, 10.0, 0.0))
+    s_bottom = 1.4 / np.tan(lidar.geometry.elevations[8])
+    assert scan.ranges[8, 900] == pytest.approx(horizontal(lidar, s_bottom, 8, 900), abs=1e-3)
+    assert scan.ranges[9, 900] == pytest.approx(horizontal(lidar, 40.0, 9, 900), abs=1e-3)
+
+
 def test_canopy_top_seen_from_above():
     d = layers()
     d["canopy_bottom"][:, 200:300] = 2.0  # x in [20, 30) m

@@ -53,7 +53,7 @@ class DatasetConfig:
     groundtruth: GroundTruthConfig = field(default_factory=GroundTruthConfig)
     grid: LocalGridConfig = field(default_factory=LocalGridConfig)
     frames_per_world: int = 200
-    sample_stride: int = 1  # lidar frames between consecutive samples
+    sample_stride: int = 2  # lidar frames between consecutive samples (2: 1 m apart at 1.5 m/s)
     n_scans: int = 3
     n_velocities: int = 10
     split: tuple[float, float, float] = (0.8, 0.1, 0.1)
@@ -161,7 +161,7 @@ def simulate_world(
     if len(frames) and sample_odom.min() < 0:
         raise RuntimeError(f"{name}: fewer than {cfg.n_velocities} odometry readings before a scan")
     occl, people = [], []
-    for i, p in zip(frames, paths):
+    for i, p in zip(frames, paths, strict=True):
         occl.append(_occlusion(ranges[scan_of[i]], geometry, p))
         cyl = crowd.cylinders(float(dr.lidar_t[i]))
         rel = to_robot_frame(cyl[:, :2], dr.lidar_poses[i]) if len(cyl) else np.zeros((0, 2))
@@ -340,7 +340,9 @@ def area_specs(
     specs = []
     for i in range(n_areas):
         area = (
-            (edges[i], ymin, edges[i + 1], ymax) if along_x else (xmin, edges[i], xmax, edges[i + 1])
+            (edges[i], ymin, edges[i + 1], ymax)
+            if along_x
+            else (xmin, edges[i], xmax, edges[i + 1])
         )
         specs.append(
             WorldSpec(

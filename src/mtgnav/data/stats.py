@@ -30,7 +30,9 @@ def dataset_stats(root: str | Path) -> dict[str, Any]:
             "worlds": len(names),
             "samples": int(len(c)),
             "paths_per_sample_mean": float(c.mean()) if len(c) else 0.0,
-            "paths_per_sample_hist": {int(k): int(v) for k, v in zip(*np.unique(c, True))},
+            "paths_per_sample_hist": {
+                int(k): int(v) for k, v in zip(*np.unique(c, return_counts=True), strict=True)
+            },
             "share_occluded": float(np.mean(o > 0)) if len(o) else 0.0,
             "share_with_people_in_view": float(np.mean(p > 0)) if len(p) else 0.0,
         }

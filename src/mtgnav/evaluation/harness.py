@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.stats import spearmanr
 from tqdm import tqdm
 
 from mtgnav._io import atomic_write_json, atomic_write_text
@@ -29,7 +30,7 @@ from mtgnav.evaluation.api import (
     generate_for,
     make_generator,
 )
-from mtgnav.evaluation.metrics import evaluate_batch
+from mtgnav.evaluation.metrics import evaluate_batch, pairwise_hausdorff
 from mtgnav.evaluation.peers import OracleGenerator
 from mtgnav.sensors.scan import Observation
 from mtgnav.world.classes import CLASS_NAMES, PROFILES
@@ -132,8 +133,32 @@ def evaluate_frames(
             # A frame generator (the oracle) reads the answer: no running time (paper: N/A).
             ms = math.nan if isinstance(gen, FrameGenerator) else ms
             metrics = frame_metrics(frame, out.trajectories, step, cover_threshold)
-            records.append({"method": gen.name, **info, "time_ms": ms, **metrics})
+            records.append(
+                {"method": gen.name, **info, "time_ms": ms, **metrics, **_confidence(out, frame)}
+            )
     return records
+
+
+def _confidence(out: Any, frame: EvalFrame) -> dict[str, Any]:
+    """Per-trajectory confidence and error (d_h to the nearest ground-truth path), for the
+    check that low confidence goes with large error; empty without confidence or ground truth."""
+    if out.confidence is None or len(frame.gt_paths) == 0:
+        return {"confidence_k": [], "error_k": []}
+    d = pairwise_hausdorff(out.trajectories, frame.gt_paths)  # (K, G)
+    return {
+        "confidence_k": [float(c) for c in out.confidence],
+        "error_k": [float(e) for e in d.min(axis=1)],
+    }
+
+
+def confidence_error_correlation(rows: list[dict[str, Any]]) -> float:
+    """Spearman rank correlation between uncertainty (minus confidence) and error, pooled
+    over every trajectory of every frame; positive when confidence means something."""
+    conf = [c for r in rows for c in r.get("confidence_k", [])]
+    err = [e for r in rows for e in r.get("error_k", [])]
+    if len(conf) < 3 or np.ptp(conf) == 0:
+        return math.nan
+    return float(spearmanr(-np.asarray(conf), np.asarray(err)).statistic)
 
 
 def _nanstat(fn: Callable, values: list[float]) -> float:
@@ -160,6 +185,7 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         total = sum(lengths.values())
         for n in CLASS_NAMES:
             s[f"nt_share_{n}"] = lengths[n] / total if total > 0 else math.nan
+        s["confidence_error_spearman"] = confidence_error_correlation(rows)
         summary[method] = s
     return summary
 
@@ -225,7 +251,10 @@ def write_results(
     if records:
         writer = csv.DictWriter(buf, fieldnames=list(records[0]), lineterminator="\n")
         writer.writeheader()
-        writer.writerows(records)
+        writer.writerows(
+            {k: " ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else v for k, v in r.items()}
+            for r in records
+        )
     atomic_write_text(paths["csv"], buf.getvalue())
     atomic_write_text(paths["md"], markdown_table(summary))
     return paths

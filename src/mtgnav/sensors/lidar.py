@@ -140,7 +140,7 @@ class Lidar:
         )  # fmt: skip
         blocks = (scene.block_max, scene.block_column_max, scene.block_canopy_min)
         grid = (scene.block, scene.resolution, scene.origin[0], scene.origin[1], scene.max_height)
-        beams = (self.geometry.azimuths + yaw, self._tan, self._cos, self._sin)
+        beams = (self.geometry.azimuths - yaw, self._tan, self._cos, self._sin)
         _cast(layers, blocks, grid, (x, y, sz), beams, cfg.max_range, cyl, scene.person_refl,
               dist, refl, cosi)  # fmt: skip
         noisy = dist + rng.normal(0.0, cfg.range_noise_std, (r, w)) if cfg.range_noise_std else dist
@@ -376,7 +376,7 @@ def _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits):
         if bj < 0 or bj >= wb or bi < 0 or bi >= hb:
             return
         k = tan_el[lo]
-        if sz + k * s > zmax:
+        if k >= 0 and sz + k * s > zmax:
             return  # every unfinished ring now climbs above the highest surface
 
 

@@ -45,7 +45,9 @@ class SemanticMap:
     def __post_init__(self) -> None:
         c = np.asarray(self.classes)
         if c.ndim != 2 or c.shape[0] < 2 or c.shape[1] < 2:
-            raise MapError(f"{self.name}: classes must be a 2D array of at least 2x2, got {c.shape}")
+            raise MapError(
+                f"{self.name}: classes must be a 2D array of at least 2x2, got {c.shape}"
+            )
         if not np.issubdtype(c.dtype, np.integer):
             raise MapError(f"{self.name}: classes must be integers, got {c.dtype}")
         if c.size and (c.min() < 0 or c.max() >= NUM_CLASSES):

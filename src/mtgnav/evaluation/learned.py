@@ -1,0 +1,61 @@
+"""Trained models as trajectory generators: checkpoints by path, shipped weights by name.
+
+``make_generator("mtg")`` (or ``mtg1``, ``cvae``, ``dlow``) opens the weights shipped in
+``mtgnav/assets/checkpoints/<name>``; ``make_generator("runs/x/checkpoints/best")`` opens any
+checkpoint folder.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mtgnav.evaluation.api import Generated, register_checkpoint_loader, register_generator
+from mtgnav.models import MTGModel, observation_to_batch
+from mtgnav.sensors.scan import Observation
+
+SHIPPED = Path(__file__).resolve().parent.parent / "assets" / "checkpoints"
+SHIPPED_NAMES = ("mtg", "mtg1", "cvae", "dlow")
+
+
+class LearnedGenerator:
+    """A trained ``MTGModel`` behind the generator interface (batch of one, CPU by default)."""
+
+    def __init__(self, model: MTGModel, name: str, threads: int | None = None):
+        self.model = model.eval()
+        self.name = name
+        self.threads = threads
+
+    def generate(self, obs: Observation) -> Generated:
+        if self.threads:
+            torch.set_num_threads(self.threads)
+        out = self.model.generate(observation_to_batch(obs))
+        return Generated(out.trajectories[0].numpy().astype(np.float32), out.confidence[0].numpy())
+
+
+def load_learned(path: str | Path, name: str | None = None, threads: int | None = None):
+    """Open a checkpoint folder as a generator."""
+    from mtgnav.training import load_checkpoint
+
+    model, cfg, _ = load_checkpoint(path)
+    return LearnedGenerator(model, name or cfg.variant, threads)
+
+
+def shipped_checkpoint(name: str) -> Path:
+    """Folder of the weights shipped under ``name``; FileNotFoundError says how to make them."""
+    path = SHIPPED / name
+    if not (path / "checkpoint.json").exists():
+        raise FileNotFoundError(
+            f"no shipped weights for {name!r} at {path}; train them with "
+            f"`mtgnav train --variant {name} ...` and pass the checkpoint folder instead"
+        )
+    return path
+
+
+register_checkpoint_loader(load_learned)
+for _name in SHIPPED_NAMES:
+    register_generator(_name)(
+        lambda _n=_name, **kw: load_learned(shipped_checkpoint(_n), name=_n, **kw)
+    )

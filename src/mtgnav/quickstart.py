@@ -1,0 +1,56 @@
+"""``mtgnav quickstart``: the README's main command, done in minutes on a laptop CPU.
+
+1. builds a small dataset of procedural worlds that no shipped model was trained on
+   (its seed family differs from the default dataset's);
+2. loads the shipped weights of mtg, mtg1, dlow and cvae (or, with ``retrain``, trains each
+   briefly on the small dataset's train split);
+3. evaluates them beside the classical peers and writes ``report.md`` with Table I and figures.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs
+from mtgnav.evaluation.learned import SHIPPED_NAMES, shipped_checkpoint
+from mtgnav.evaluation.report import evaluate_dataset
+
+QUICKSTART_SEED = 1000  # world seeds of the default dataset come from seed 0
+PEERS = ["geometric", "library", "straight", "random"]
+
+
+def _shipped_available() -> bool:
+    try:
+        for name in SHIPPED_NAMES:
+            shipped_checkpoint(name)
+    except FileNotFoundError:
+        return False
+    return True
+
+
+def quickstart(
+    out: str | Path = "runs/quickstart",
+    worlds: int = 6,
+    frames_per_world: int = 60,
+    train_minutes: float = 2.0,
+    retrain: bool = False,
+) -> Path:
+    """Run the whole pipeline into ``out``; returns the path of the report."""
+    out = Path(out)
+    data = out / "data"
+    cfg = DatasetConfig(frames_per_world=frames_per_world, seed=QUICKSTART_SEED)
+    build_dataset(cfg, synth_specs(worlds, QUICKSTART_SEED), data)
+    if retrain or not _shipped_available():
+        from mtgnav.training import config_for_variant, train
+
+        learned, split = [], "test"
+        for name in SHIPPED_NAMES:
+            tc = config_for_variant(
+                name, data=str(data), out=str(out / "runs" / name), max_minutes=train_minutes
+            )
+            result = train(tc, resume=(out / "runs" / name / "config.yaml").exists())
+            learned.append(str(result.best or result.last))
+    else:
+        learned, split = list(SHIPPED_NAMES), "all"  # no world here was seen in training
+    evaluate_dataset(learned + PEERS, data, split, out / "eval")
+    return out / "eval" / "report.md"
