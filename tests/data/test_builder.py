@@ -90,7 +90,9 @@ def test_resume_rebuilds_only_what_is_missing_and_refuses_other_settings(tmp_pat
     assert read_manifest(out)["id"] == first["id"]
     assert kept.stat().st_mtime_ns == mtime  # finished shard untouched
     with pytest.raises(DatasetError, match="other settings"):
-        build_dataset(tiny_config(seed=3, frames_per_world=3), synth_specs(2, 3), out, 1, None, False)
+        build_dataset(
+            tiny_config(seed=3, frames_per_world=3), synth_specs(2, 3), out, 1, None, False
+        )
     assert read_manifest(out)["id"] == first["id"]  # nothing overwritten
 
 

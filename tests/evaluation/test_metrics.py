@@ -8,15 +8,14 @@ from hypothesis.extra.numpy import arrays
 
 from mtgnav.evaluation.metrics import (
     all_covered,
-    average_hausdorff,
     coverage_rate,
     densify,
     diversity,
     evaluate_batch,
     min_final_displacement,
     non_traversable,
-    pairwise_hausdorff,
 )
+from mtgnav.geometry import average_hausdorff, pairwise_hausdorff
 from mtgnav.world.classes import NUM_CLASSES, Cls
 from mtgnav.world.grid import SemanticMap
 

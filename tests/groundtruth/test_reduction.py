@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mtgnav.geometry import average_hausdorff
 from mtgnav.groundtruth import (
-    average_hausdorff,
     pairwise_average_hausdorff,
     reduce_paths,
     resample_polyline,

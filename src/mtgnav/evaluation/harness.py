@@ -30,8 +30,9 @@ from mtgnav.evaluation.api import (
     generate_for,
     make_generator,
 )
-from mtgnav.evaluation.metrics import evaluate_batch, pairwise_hausdorff
+from mtgnav.evaluation.metrics import evaluate_batch
 from mtgnav.evaluation.peers import OracleGenerator
+from mtgnav.geometry import pairwise_hausdorff
 from mtgnav.sensors.scan import Observation
 from mtgnav.world.classes import CLASS_NAMES, PROFILES
 from mtgnav.world.grid import SemanticMap, sample_field

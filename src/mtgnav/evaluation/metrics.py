@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mtgnav.geometry import pairwise_hausdorff
 from mtgnav.world.classes import NUM_CLASSES, traversable_lut
 from mtgnav.world.grid import SemanticMap, to_map_frame
 
@@ -52,29 +53,6 @@ def densify(trajs: np.ndarray, step: float = 0.05, include_origin: bool = True) 
     share of arc length. ``include_origin=False`` starts the polyline at the first waypoint.
     """
     return _dense(trajs, step, include_origin)[0]
-
-
-def average_hausdorff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Average Hausdorff distance (...) [m] between waypoint sets a (..., T, 2) and b (..., S, 2).
-
-    Paper Eq. (hausdorff): d_h = 1/2 (mean_{s in a} min_{s' in b} |s - s'|
-    + mean_{s' in b} min_{s in a} |s - s'|), over the waypoints only, as the paper defines it
-    (no densification, no origin). Symmetric, >= 0, and 0 exactly when the two sets are equal.
-    """
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    d = np.hypot(
-        a[..., :, None, 0] - b[..., None, :, 0], a[..., :, None, 1] - b[..., None, :, 1]
-    )  # (..., T, S)
-    return 0.5 * (d.min(axis=-1).mean(axis=-1) + d.min(axis=-2).mean(axis=-1))
-
-
-def pairwise_hausdorff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Average Hausdorff distances (..., N, M) [m] between every path of a (..., N, T, 2) and
-    every path of b (..., M, S, 2)."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    return average_hausdorff(a[..., :, None, :, :], b[..., None, :, :, :])
 
 
 def _masked_mean(x: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -21,7 +21,6 @@ import numpy as np
 
 from mtgnav.config import ConfigError, from_dict
 from mtgnav.evaluation.api import Generated, register_generator
-from mtgnav.evaluation.metrics import average_hausdorff
 from mtgnav.evaluation.perception import (
     PerceptionConfig,
     build_obstacle_grid,
@@ -30,6 +29,7 @@ from mtgnav.evaluation.perception import (
     obstacle_clearance,
     scan_points,
 )
+from mtgnav.geometry import average_hausdorff
 from mtgnav.groundtruth.paths import resample_polyline
 from mtgnav.groundtruth.planner import dijkstra, string_pull, trace_path
 from mtgnav.sensors.scan import Observation

@@ -18,6 +18,7 @@ import numba
 import numpy as np
 
 from mtgnav.config import ConfigError
+from mtgnav.geometry import pairwise_hausdorff
 from mtgnav.groundtruth.planner import (
     build_costmap,
     dijkstra,
@@ -167,42 +168,12 @@ def _tree_paths(parent, cost, targets, origin, skip_start, length, n):
     return out
 
 
-def average_hausdorff(a: np.ndarray, b: np.ndarray) -> float:
-    """Average Hausdorff distance [m] between point sets a (T, 2) and b (S, 2).
-
-    d_h(a, b) = (mean_i min_j |a_i - b_j| + mean_j min_i |a_i - b_j|) / 2.
-    """
-    d = np.linalg.norm(np.asarray(a)[:, None, :] - np.asarray(b)[None, :, :], axis=-1)
-    return float(0.5 * (d.min(axis=1).mean() + d.min(axis=0).mean()))
-
-
-@numba.njit(cache=True)
-def _pairwise_hausdorff(p):
-    n, t = p.shape[0], p.shape[1]
-    out = np.zeros((n, n))
-    row = np.empty(t)
-    col = np.empty(t)
-    for i in range(n):
-        for j in range(i + 1, n):
-            row[:] = np.inf
-            col[:] = np.inf
-            for a in range(t):
-                for b in range(t):
-                    d = (p[i, a, 0] - p[j, b, 0]) ** 2 + (p[i, a, 1] - p[j, b, 1]) ** 2
-                    row[a] = min(row[a], d)
-                    col[b] = min(col[b], d)
-            h = 0.5 * (np.sqrt(row).mean() + np.sqrt(col).mean())
-            out[i, j] = h
-            out[j, i] = h
-    return out
-
-
 def pairwise_average_hausdorff(paths: np.ndarray) -> np.ndarray:
     """Average Hausdorff distances (N, N) [m] between all pairs of paths (N, T, 2).
 
-    Symmetric with a zero diagonal; entry (i, j) equals ``average_hausdorff(p[i], p[j])``.
+    Symmetric with a zero diagonal; see ``mtgnav.geometry.average_hausdorff``.
     """
-    return _pairwise_hausdorff(np.ascontiguousarray(paths, dtype=np.float64))
+    return pairwise_hausdorff(paths, paths)
 
 
 def reduce_paths(paths: np.ndarray, threshold: float) -> np.ndarray:

@@ -8,8 +8,8 @@ share every layer size, the encoder and the decoder; they differ only in the met
 |--------|--------|-----------|----------------|-----------|----------------|
 | cvae   | sample | off       | nearest        | none      | 0              |
 | dlow   | dlow   | off       | coverage       | dlow      | 0              |
-| mtg1   | dlow   | off       | coverage       | mtg       | 1              |
-| mtg    | dlow   | on        | coverage       | mtg       | 1              |
+| mtg1   | dlow   | off       | coverage       | mtg       | 5              |
+| mtg    | dlow   | on        | coverage       | mtg       | 5              |
 
 ``released_sizes()`` is a ModelConfig with the layer sizes of the authors' released code, kept
 for the side-by-side speed benchmark (``benchmarks/bench_model.py``).
@@ -184,7 +184,10 @@ class LossConfig:
     reconstruction: float = 1.0
     final: float = 1.0
     diversity: float = 1.0
-    traversability: float = 1.0
+    # 5 rather than 1: in a 4-minute sweep on the default dataset (README, "Training") weight 5
+    # cut the validation share of waypoints on non-traversable ground from 0.30 to 0.17 for a
+    # coverage of 0.39 instead of 0.43; the issue's bar is on the non-traversable side.
+    traversability: float = 5.0
 
     # Method.
     # coverage: each ground-truth path to its nearest generated path by average Hausdorff

@@ -1,9 +1,9 @@
 """A simulated Velodyne VLP-16: organised range and intensity images raycast into a ``Scene``.
 
 All rings of one column share the column's horizontal direction, so each column is one 2D DDA
-walk over the scene's cells (coarse blocks first, skipped while the lowest unfinished ring
-passes above them), testing every ring against the cell's ground, solid column and canopy slab
-with exact entry and exit distances. People are vertical cylinders intersected analytically.
+walk over the scene's cells (coarse blocks first, skipped when no unfinished ring can reach
+their columns or canopy), testing the rings against each cell's ground, solid column and canopy
+slab with exact entry and exit distances. People are vertical cylinders intersected analytically.
 """
 
 from __future__ import annotations
@@ -140,7 +140,7 @@ class Lidar:
         )  # fmt: skip
         blocks = (scene.block_max, scene.block_column_max, scene.block_canopy_min)
         grid = (scene.block, scene.resolution, scene.origin[0], scene.origin[1], scene.max_height)
-        beams = (self.geometry.azimuths - yaw, self._tan, self._cos, self._sin)
+        beams = (self.geometry.azimuths + yaw, self._tan, self._cos, self._sin)
         _cast(layers, blocks, grid, (x, y, sz), beams, cfg.max_range, cyl, scene.person_refl,
               dist, refl, cosi)  # fmt: skip
         noisy = dist + rng.normal(0.0, cfg.range_noise_std, (r, w)) if cfg.range_noise_std else dist
@@ -278,8 +278,8 @@ def _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits):
         sbu = ((bj + off_u) * block - pu) * inv_du if du != 0.0 else _BIG
         sbv = ((bi + off_v) * block - pv) * inv_dv if dv != 0.0 else _BIG
         sb1 = min(sbu, sbv, s_end)
-        if _block_may_hit(tan_el, done, lo, sz, s, sb1, block_max[bi, bj],
-                          block_column_max[bi, bj], block_canopy_min[bi, bj]):  # fmt: skip
+        limits = (block_max[bi, bj], block_column_max[bi, bj], block_canopy_min[bi, bj])
+        if _block_may_hit(tan_el, done, lo, sz, s, sb1, limits):
             c_lo = bj * block
             c_hi = min(c_lo + block, w) - 1
             r_lo = bi * block
@@ -381,12 +381,14 @@ def _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits):
 
 
 @njit(cache=True, fastmath=True)
-def _block_may_hit(tan_el, done, lo, sz, s0, s1, top_max, column_max, canopy_min):
+def _block_may_hit(tan_el, done, lo, sz, s0, s1, limits):
     """Whether an unfinished ring can hit a block it crosses over horizontal distances [s0, s1].
 
+    limits: the block's (highest surface, highest column top, lowest canopy bottom) [m].
     Rings are sorted by elevation, so if the lowest unfinished ring ``lo`` passes above every
     column, only rings reaching up to the lowest canopy bottom but not above the top can hit.
     """
+    top_max, column_max, canopy_min = limits
     k = tan_el[lo]
     zlo = sz + k * (s1 if k < 0 else s0)
     if zlo > top_max:
