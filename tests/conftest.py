@@ -3,3 +3,33 @@ import os
 # Keep numba/torch thread pools small so the suite behaves on 2 cores.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("NUMBA_NUM_THREADS", "2")
+
+import pytest  # noqa: E402
+
+from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs  # noqa: E402
+from mtgnav.sensors.lidar import LidarConfig  # noqa: E402
+from mtgnav.world.procedural import CampusConfig  # noqa: E402
+
+
+def _tiny_config(**kw) -> DatasetConfig:
+    """Small worlds, a coarse lidar and few frames: a whole dataset in seconds."""
+    return DatasetConfig(
+        campus=CampusConfig(size_m=(80.0, 80.0)),
+        lidar=LidarConfig(azimuth_resolution_deg=1.0),
+        frames_per_world=kw.pop("frames_per_world", 6),
+        **kw,
+    )
+
+
+@pytest.fixture(scope="session")
+def tiny_config():
+    """Factory of small dataset configs (keyword arguments go to DatasetConfig)."""
+    return _tiny_config
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    """A 3-world dataset built once for the whole session (read-only for tests)."""
+    out = tmp_path_factory.mktemp("tiny") / "ds"
+    build_dataset(_tiny_config(seed=6), synth_specs(3, 6), out, workers=1, progress=False)
+    return out

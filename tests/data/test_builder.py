@@ -15,8 +15,6 @@ from mtgnav.data.stats import dataset_stats, format_stats
 from mtgnav.world.io import save_semantic_map
 from mtgnav.world.procedural import generate_campus
 
-from .conftest import tiny_config
-
 
 def test_manifest_lists_worlds_splits_counts_and_checksums(tiny_dataset):
     man = read_manifest(tiny_dataset)
@@ -69,7 +67,7 @@ def test_observation_velocities_are_the_ten_readings_before_the_newest_scan(tiny
     assert stamps[-1] <= scan_t[-1] < stamps[-1] + 0.1 + 1e-9
 
 
-def test_same_seed_same_bytes_whatever_the_worker_count(tmp_path, tiny_dataset):
+def test_same_seed_same_bytes_whatever_the_worker_count(tiny_config, tmp_path, tiny_dataset):
     out = tmp_path / "again"
     build_dataset(tiny_config(seed=6), synth_specs(3, 6), out, workers=2, progress=False)
     a, b = read_manifest(tiny_dataset), read_manifest(out)
@@ -77,7 +75,7 @@ def test_same_seed_same_bytes_whatever_the_worker_count(tmp_path, tiny_dataset):
     assert a["id"] == b["id"]
 
 
-def test_resume_rebuilds_only_what_is_missing_and_refuses_other_settings(tmp_path):
+def test_resume_rebuilds_only_what_is_missing_and_refuses_other_settings(tiny_config, tmp_path):
     out = tmp_path / "ds"
     cfg = tiny_config(seed=2, frames_per_world=3)
     build_dataset(cfg, synth_specs(2, 2), out, workers=1, progress=False)
@@ -116,7 +114,7 @@ def test_unknown_split_is_named(tiny_dataset):
         MTGDataset(tiny_dataset, "tset")
 
 
-def test_user_map_is_split_into_areas_with_disjoint_poses(tmp_path):
+def test_user_map_is_split_into_areas_with_disjoint_poses(tiny_config, tmp_path):
     world = generate_campus(tiny_config().campus, 11)
     map_path = tmp_path / "campus.yaml"
     save_semantic_map(world, map_path)

@@ -76,6 +76,10 @@ def generate_for(gen: TrajectoryGenerator | FrameGenerator, frame: EvalFrame) ->
     return gen.generate(frame.observation)
 
 
+class GeneratorError(ValueError):
+    """A generator name or checkpoint path that cannot be opened."""
+
+
 Factory = Callable[..., TrajectoryGenerator | FrameGenerator]
 CheckpointLoader = Callable[..., TrajectoryGenerator]
 
@@ -120,6 +124,6 @@ def make_generator(name_or_path: str | os.PathLike, **kwargs) -> TrajectoryGener
         hint = "no checkpoint loader is registered"
     else:
         hint = f"no checkpoint exists at {key!r}"
-    raise ValueError(
+    raise GeneratorError(
         f"unknown generator {key!r}: registered generators are {available_generators()}; {hint}"
     )

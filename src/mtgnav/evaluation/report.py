@@ -123,6 +123,7 @@ def evaluate_dataset(
     write results, figures and ``report.md`` into ``out_dir``; returns the summary."""
     from mtgnav.data.dataset import MTGDataset
 
+    gens = [make_generator(g) for g in generators]  # fail on a bad name before loading data
     ds = MTGDataset(data, split)
     n = len(ds)
     if n == 0:
@@ -131,7 +132,6 @@ def evaluate_dataset(
     if max_frames is not None and max_frames < n:
         rng = np.random.default_rng(seed)
         indices = sorted(rng.choice(n, max_frames, replace=False).tolist())
-    gens = [make_generator(g) for g in generators]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = run_evaluation(gens, lambda: ds.iter_frames(indices), out, progress=progress)
