@@ -18,5 +18,6 @@ def show_sample(root: str | Path, index: int, out: str | Path, split: str = "all
     (frame,) = ds.iter_frames([index])
     grid = LocalGridConfig(x_range=(-5.0, 25.0), y_range=(-18.0, 18.0), resolution=0.1)
     panel = frame_panel(frame, grid)
-    label = f"{frame.frame_id}  G={len(frame.gt_paths)}"
-    save_bev_figure(out, [panel], {label: [np.zeros((0, 16, 2))]}, dpi=140)
+    panel.label = ""
+    label = f"{frame.frame_id}: {len(frame.gt_paths)} ground-truth paths"
+    save_bev_figure(out, [panel], {label: [np.zeros((0, 16, 2))]}, dpi=160)
