@@ -49,3 +49,17 @@ def test_console_script_runs():
         [sys.executable, "-m", "mtgnav.cli", "train", "--help"], capture_output=True, text=True
     )
     assert r.returncode == 0 and "overrides" in r.stdout.lower()
+
+
+def test_a_map_without_traversable_ground_is_refused_before_building(tmp_path, capsys):
+    import numpy as np
+
+    from mtgnav.world import Cls, SemanticMap
+    from mtgnav.world.io import save_semantic_map
+
+    path = tmp_path / "walls.yaml"
+    save_semantic_map(SemanticMap(np.full((50, 50), int(Cls.BUILDING), np.uint8)), path)
+    out = tmp_path / "ds"
+    assert main(["data", "build", "--map", str(path), "--out", str(out), "--areas", "2"]) == 2
+    assert "no traversable cell" in capsys.readouterr().err
+    assert not out.exists()

@@ -138,17 +138,22 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     return data
 
 
-def load_yaml(cls: type[T], path: str | Path, overrides: list[str] | None = None) -> T:
-    """Load a YAML (or JSON) config file into dataclass ``cls``."""
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    """Plain data of a YAML (or JSON) file; ConfigError names the file when it cannot be read."""
     path = Path(path)
     try:
         text = path.read_text()
     except OSError as e:
         raise ConfigError(f"cannot read config {path}: {e.strerror}") from e
     try:
-        data = yaml.safe_load(text) or {}
+        return yaml.safe_load(text) or {}
     except yaml.YAMLError as e:
         raise ConfigError(f"{path}: not valid YAML: {e}") from e
+
+
+def load_yaml(cls: type[T], path: str | Path, overrides: list[str] | None = None) -> T:
+    """Load a YAML (or JSON) config file into dataclass ``cls``."""
+    data = read_yaml(path)
     if overrides:
         data = apply_overrides(data, overrides)
     return from_dict(cls, data, where=str(path))

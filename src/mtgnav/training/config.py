@@ -16,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from mtgnav.config import ConfigError, apply_overrides, from_dict, to_dict
+from mtgnav.config import ConfigError, apply_overrides, from_dict, read_yaml, to_dict
 from mtgnav.models.config import PRESETS, LossConfig, ModelConfig
 
 DEFAULT_VARIANT = "mtg"
@@ -128,16 +128,7 @@ def load_train_config(path: str | Path, overrides: list[str] | None = None) -> T
     A complete file (such as the ``config.yaml`` saved beside a checkpoint) also loads with the
     generic ``mtgnav.config.load_yaml(TrainConfig, path, overrides)``.
     """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise ConfigError(f"cannot read config {path}: {e.strerror}") from e
-    try:
-        data = yaml.safe_load(text) or {}
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{path}: not valid YAML: {e}") from e
-    return train_config_from_data(data, overrides, where=str(path))
+    return train_config_from_data(read_yaml(path), overrides, where=str(path))
 
 
 def config_for_variant(name: str, **overrides: Any) -> TrainConfig:
