@@ -1,0 +1,116 @@
+variant: mtg
+data: data/default
+out: runs/final/mtg
+init_from: null
+epochs: 100
+max_steps: 6000
+max_minutes: null
+batch_size: 32
+lr: 0.001
+weight_decay: 0.0001
+grad_clip: 10.0
+explode_threshold: 1000000.0
+seed: 0
+device: auto
+num_workers: 0
+val_every: 1
+log_every: 20
+checkpoint_every: 500
+progress: false
+tensorboard: true
+model:
+  latent: dlow
+  attention: true
+  k: 5
+  n_waypoints: 16
+  step_clip: 1.0
+  encoder: range
+  n_scans: 3
+  n_velocities: 10
+  scan_period: 0.3333333333333333
+  velocity_period: 0.1
+  front_sector_deg: 200.0
+  max_range: 100.0
+  mount_height: 0.6
+  range_intensity: true
+  range_columns: null
+  range_convs:
+  - - 16
+    - 3
+    - 1
+    - 4
+  - - 32
+    - 3
+    - 1
+    - 2
+  - - 32
+    - 3
+    - 2
+    - 2
+  - - 64
+    - 3
+    - 2
+    - 2
+  range_pool:
+  - 1
+  - 16
+  roi_x_range:
+  - -8.0
+  - 24.0
+  roi_y_range:
+  - -16.0
+  - 16.0
+  roi_z_range:
+  - -2.0
+  - 4.0
+  voxel_size: 0.08
+  max_voxels: 2048
+  point_channels:
+  - 32
+  - 64
+  - 128
+  bev_resolution: 0.5
+  bev_ground_cells: 4
+  bev_convs:
+  - - 16
+    - 3
+    - 2
+    - 2
+  - - 32
+    - 3
+    - 2
+    - 2
+  - - 64
+    - 3
+    - 2
+    - 2
+  lidar_hidden: []
+  lidar_dim: 128
+  velocity_hidden:
+  - 32
+  velocity_dim: 32
+  condition_hidden:
+  - 256
+  cond_dim: 128
+  latent_dim: 64
+  map_hidden:
+  - 128
+  attention_heads: 4
+  attention_ff: 128
+  decoder_hidden:
+  - 128
+  h0_hidden: []
+  gru_hidden: 128
+  output_hidden:
+  - 64
+loss:
+  kl: 0.01
+  reconstruction: 1.0
+  final: 1.0
+  diversity: 1.0
+  traversability: 5.0
+  reconstruction_mode: coverage
+  diversity_mode: mtg
+  dlow_sigma: 100.0
+  traversability_margin: 0.5
+  traversability_samples: 4
