@@ -184,9 +184,10 @@ class LossConfig:
     reconstruction: float = 1.0
     final: float = 1.0
     diversity: float = 1.0
-    # 5 rather than 1: in a 4-minute sweep on the default dataset (README, "Training") weight 5
-    # cut the validation share of waypoints on non-traversable ground from 0.30 to 0.17 for a
-    # coverage of 0.39 instead of 0.43; the bar is on the non-traversable side.
+    # 5 from benchmarks/sweep_traversability.sh (mtg, 1,000 steps each, default dataset; val
+    # coverage / share of waypoints on non-traversable ground): w=1 0.408/0.338, w=3 0.404/0.175,
+    # w=5 0.410/0.159, w=10 0.367/0.095. 5 halves the non-traversable share at no coverage cost;
+    # 10 cuts it further but costs 0.04 coverage.
     traversability: float = 5.0
 
     # Method.
