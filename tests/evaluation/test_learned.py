@@ -6,24 +6,8 @@ import pytest
 from mtgnav.data.dataset import MTGDataset
 from mtgnav.evaluation.api import GeneratorError, make_generator
 from mtgnav.evaluation.learned import SHIPPED_NAMES, shipped_checkpoint
+from mtgnav.models.config import tiny_sizes
 from mtgnav.training import config_for_variant, train
-
-TINY = {
-    "range_columns": 24,
-    "range_convs": [[4, 3, 1, 2], [8, 3, 2, 2]],
-    "range_pool": [1, 2],
-    "lidar_dim": 8,
-    "velocity_hidden": [8],
-    "velocity_dim": 8,
-    "condition_hidden": [16],
-    "cond_dim": 16,
-    "latent_dim": 8,
-    "map_hidden": [16],
-    "attention_heads": 2,
-    "attention_ff": 16,
-    "decoder_hidden": [16],
-    "gru_hidden": 16,
-}
 
 
 def test_checkpoint_path_opens_as_a_generator(tmp_path, tiny_dataset):
@@ -31,7 +15,7 @@ def test_checkpoint_path_opens_as_a_generator(tmp_path, tiny_dataset):
         "mtg",
         data=str(tiny_dataset),
         out=str(tmp_path / "run"),
-        model=TINY,
+        model=tiny_sizes(),
         max_steps=2,
         batch_size=2,
         device="cpu",

@@ -11,6 +11,7 @@ from safetensors.torch import save_file
 from torch.utils.data import Dataset
 
 from mtgnav.data.localgrid import LocalGridConfig
+from mtgnav.models.config import tiny_sizes
 from mtgnav.sensors.scan import LidarGeometry
 from mtgnav.training.config import TrainConfig, config_for_variant
 
@@ -19,24 +20,7 @@ GEOMETRY = LidarGeometry(
     elevations=np.deg2rad(np.linspace(-15.0, 15.0, 16)),
     azimuths=np.deg2rad(np.linspace(-180.0, 180.0, 64, endpoint=False) + 360.0 / 128),
 )
-TINY_MODEL = {
-    "range_columns": 24,
-    "range_convs": [[4, 3, 1, 2], [8, 3, 2, 2]],
-    "range_pool": [1, 2],
-    "lidar_dim": 8,
-    "velocity_hidden": [8],
-    "velocity_dim": 8,
-    "condition_hidden": [16],
-    "cond_dim": 16,
-    "latent_dim": 8,
-    "map_hidden": [16],
-    "attention_heads": 2,
-    "attention_ff": 16,
-    "decoder_hidden": [16],
-    "gru_hidden": 16,
-    "output_hidden": [8],
-    "k": 3,
-}
+TINY_MODEL = {**tiny_sizes(), "k": 3}
 
 
 class SyntheticDataset(Dataset):

@@ -215,6 +215,30 @@ class LossConfig:
         _positive_ints(self, ("traversability_samples",))
 
 
+def tiny_sizes() -> dict[str, object]:
+    """ModelConfig fields of a model small enough to train in seconds (tests, smoke runs).
+
+    Given as overrides so they combine with any preset: ``config_for_variant(v, model=...)``.
+    """
+    return {
+        "range_columns": 24,
+        "range_convs": [[4, 3, 1, 2], [8, 3, 2, 2]],
+        "range_pool": [1, 2],
+        "lidar_dim": 8,
+        "velocity_hidden": [8],
+        "velocity_dim": 8,
+        "condition_hidden": [16],
+        "cond_dim": 16,
+        "latent_dim": 8,
+        "map_hidden": [16],
+        "attention_heads": 2,
+        "attention_ff": 16,
+        "decoder_hidden": [16],
+        "gru_hidden": 16,
+        "output_hidden": [8],
+    }
+
+
 def released_sizes() -> ModelConfig:
     """The layer sizes of the authors' released code (range-image mode, K = 5, attention on).
 
