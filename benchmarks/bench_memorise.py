@@ -17,7 +17,7 @@ term would pull a perfect fit off it). Results and their reading: ``docs/memoris
 Each row is a named ablation, or several joined by ``+`` (with ``key=value`` overrides among
 them, such as ``max_steps=3000`` or ``seed=1``); an ablation is a list of overrides of
 the ``TrainConfig`` (``lr=3e-4``, ``model.gru_hidden=256``, ``loss.kl=0``) or of this
-benchmark's own ``MemoriseConfig`` (``bench.noise=false``, ``bench.schedule=cosine``), never a
+benchmark's own ``MemoriseConfig`` (``bench.noise=false``, ``bench.init=shipped``), never a
 code fork. ``--set`` adds overrides to every row.
 
 Run: ``.venv/bin/python benchmarks/bench_memorise.py --steps 1000 --ablation default
@@ -75,8 +75,13 @@ ABLATIONS: dict[str, tuple[str, ...]] = {
     "recon-only": _RECON_ONLY,
     "linear-steps": ("model.step_head=linear",),
     "feedback": ("model.decoder_input=previous",),
+    # The defaults before release 3 (the rows of docs/memorisation.md's first table were run
+    # with both): average-Hausdorff reconstruction and a constant learning rate.
+    "hausdorff": ("loss.reconstruction_mode=coverage",),
+    "constant-lr": ("lr_schedule=constant",),
     "ade": ("loss.reconstruction_mode=nearest",),
-    "cosine": ("bench.schedule=cosine",),
+    "cosine": ("lr_schedule=cosine",),
+    "unique": ("loss.assignment=unique",),
     "lr3e-4": ("lr=3e-4",),
     "lr3e-3": ("lr=3e-3",),
     "wide": (
@@ -96,8 +101,6 @@ class MemoriseConfig:
 
     init: Literal["scratch", "shipped"] = "scratch"  # shipped: start from the released mtg
     noise: bool = True  # fresh latent noise in training (False: the fixed noise of generate)
-    schedule: Literal["constant", "cosine"] = "constant"  # cosine: lr -> min_lr at the last step
-    min_lr: float = 1e-5
     eval_every: int = 250  # [steps] coverage on the 64 frames along the way; 0: at the end only
 
 
@@ -119,11 +122,10 @@ def split_overrides(
     overrides: list[str], steps: int, seed: int
 ) -> tuple[TrainConfig, MemoriseConfig]:
     """The ``TrainConfig`` of the default mtg variant and the ``MemoriseConfig`` with
-    ``overrides`` applied; ``bench.``-prefixed ones go to the latter. lr 1e-3 by default, the
-    rate the shipped weights were trained with (``scripts/train_pretrained.sh``)."""
+    ``overrides`` applied; ``bench.``-prefixed ones go to the latter."""
     bench = [o.removeprefix("bench.") for o in overrides if o.startswith("bench.")]
     train = [o for o in overrides if not o.startswith("bench.")]
-    base = to_dict(config_for_variant("mtg", lr=1e-3, max_steps=steps, seed=seed))
+    base = to_dict(config_for_variant("mtg", max_steps=steps, seed=seed))
     cfg = train_config_from_data(base, train, where="ablation")
     mem = from_dict(MemoriseConfig, apply_overrides(to_dict(MemoriseConfig()), bench), "bench")
     return cfg, mem
@@ -198,11 +200,8 @@ def run_row(
         if len(order) < cfg.batch_size:
             order = torch.cat([order, torch.randperm(n, generator=gen)])
         idx, order = order[: cfg.batch_size], order[cfg.batch_size :]
-        if mem.schedule == "cosine":
-            frac = (step - 1) / max(steps - 1, 1)
-            lr = mem.min_lr + 0.5 * (cfg.lr - mem.min_lr) * (1 + math.cos(math.pi * frac))
-            for group in opt.param_groups:
-                group["lr"] = lr
+        for group in opt.param_groups:
+            group["lr"] = cfg.lr_at(step - 1, steps)
         part = _take(batch, idx)
         out = model(part, sample=mem.noise)
         loss, _ = compute_loss(out, part, cfg.loss, ds.grid)

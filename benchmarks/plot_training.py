@@ -44,7 +44,7 @@ def main() -> None:
             f"val coverage {v['coverage'][-1]:.3f}, non-traversable {v['nontraversable'][-1]:.3f}"
         )
     ax1.set(xlabel="training minutes", ylabel="validation coverage", title="coverage")
-    ax2.set(xlabel="training minutes", ylabel="share of waypoints", title="non-traversable")
+    ax2.set(xlabel="training minutes", ylabel="share of path length", title="non-traversable")
     ax1.legend(fontsize=8)
     ax1.grid(alpha=0.3)
     ax2.grid(alpha=0.3)

@@ -118,3 +118,11 @@ def test_show_and_stats(tmp_path, tiny_dataset):
     st = dataset_stats(tiny_dataset)
     assert sum(s["samples"] for s in st["splits"].values()) == st["samples"]
     assert "paths/sample" in format_stats(st)
+
+
+def test_stats_report_what_the_view_rule_changed(tiny_dataset):
+    st = dataset_stats(tiny_dataset)
+    v = st["view_rule"]
+    assert 0 <= v["share_of_paths"] <= 1 and 0 <= v["share_of_frames"] <= 1
+    assert v["emptied_frames"] <= v["changed_frames"] + st["unreachable_frames_excluded"]
+    assert "view rule:" in format_stats(st)

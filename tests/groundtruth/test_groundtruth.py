@@ -144,10 +144,13 @@ def test_detour_limit_drops_long_ways_round(make_scene):
     ]
     _, _, gt = plan(make_scene, loop)
     assert not gt.reachable
-    m, planner, gt = plan(make_scene, loop, max_detour=5.0)
+    m, planner, gt = plan(make_scene, loop, max_detour=5.0, view_rule=False)
     assert gt.reachable
     assert (gt.raw_paths[:, 5, 0] < -3).all()  # the way round starts backwards
     assert_valid_paths(m, planner, gt, (0.0, 0.0, 0.0))
+    # ... so the view rule drops every one of them: no turning around behind the robot.
+    _, _, ruled = plan(make_scene, loop, max_detour=5.0)
+    assert not ruled.reachable and ruled.dropped == len(gt.raw_paths) and ruled.changed
 
 
 def test_config_validation_and_plain_data():

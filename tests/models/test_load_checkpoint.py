@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -41,14 +42,18 @@ def test_planning_process_imports_no_training_machinery():
 @pytest.mark.parametrize("name", SHIPPED_NAMES)
 def test_shipped_weights_load_with_the_specs_they_were_trained_for(name):
     model, meta = load_model(shipped_checkpoint(name))
-    assert meta.format_version == 1  # migrated on reading
+    assert meta.format_version == FORMAT_VERSION
     assert meta.task == TaskSpec() and meta.sensor == SensorSpec()
     assert model.task == meta.task and model.sensor == meta.sensor
     assert meta.variant == name and meta.step > 0 and "coverage" in meta.metrics
 
 
+RELEASE2_META = Path(__file__).parent / "data" / "release2_mtg_checkpoint.json"
+
+
 def test_v1_migration_moves_the_model_copies_into_the_specs():
-    raw = json.loads((shipped_checkpoint("mtg") / "checkpoint.json").read_text())
+    raw = json.loads(RELEASE2_META.read_text())  # the format 1 metadata release 2 shipped
+    assert raw["format_version"] == 1
     raw["config"]["model"]["k"] = 3
     raw["config"]["model"]["mount_height"] = 0.8
     new = migrate_v1(raw)

@@ -20,6 +20,7 @@ from mtgnav.models.losses import (
     reconstruction_loss,
     sample_grid,
     traversability_loss,
+    unique_assignment,
 )
 from mtgnav.models.model import ModelOutput
 from mtgnav.world.localgrid import LocalGridConfig
@@ -214,3 +215,23 @@ def test_compute_loss_terms_per_preset(make_batch, grid):
     )
     with pytest.raises(ValueError, match="waypoints"):
         compute_loss(dataclasses.replace(out, trajectories=gen[:, :, :8]), batch, cfg, grid)
+
+
+def test_unique_assignment_never_lets_two_ground_truths_share_a_path():
+    # gt 0 and gt 1 are both nearest to path 0; path 1 is the next best for gt 1.
+    dist = torch.tensor([[[1.0, 5.0, 9.0], [2.0, 3.0, 9.0], [9.0, 9.0, 0.5]]])  # (1, G=3, K=3)
+    mask = torch.tensor([[True, True, True]])
+    assert nearest_generated(dist).tolist() == [[0, 0, 2]]
+    assert unique_assignment(dist, mask).tolist() == [[0, 1, 2]]  # total 4.5, the least
+
+
+def test_unique_assignment_keeps_padding_and_matches_k_of_more_ground_truths():
+    dist = torch.tensor(
+        [[[1.0, 4.0], [1.5, 4.0], [0.2, 3.0]], [[3.0, 1.0], [0.0, 0.0], [7.0, 8.0]]]
+    )  # (B=2, G=3, K=2)
+    mask = torch.tensor([[True, True, True], [True, False, False]])
+    out = unique_assignment(dist, mask).tolist()
+    # Least total of a 2-of-3 matching: gt 0 -> 0 and gt 2 -> 1 (1 + 3 = 4); gt 1 is left over
+    # and takes its nearest, path 0.
+    assert out[0] == [0, 0, 1]
+    assert out[1] == [1, 0, 0]  # padding rows keep their argmin

@@ -1,5 +1,7 @@
 """A tiny MTG model overfits two synthetic frames: the whole loss trains the generator."""
 
+import dataclasses
+
 import torch
 
 from mtgnav.models import compute_loss, make_model
@@ -15,8 +17,10 @@ def test_tiny_mtg_overfits_two_frames(tiny, sensor, task, grid, make_batch):
     batch["gt_paths"][1] = torch.cumsum(steps, 1)  # frame 1: a different fan of three paths
     batch["gt_mask"][1, 2] = True
 
-    def coverage() -> float:
-        return compute_loss(model.generate(batch), batch, loss_cfg, grid)[1]["reconstruction"]
+    hausdorff = dataclasses.replace(loss_cfg, reconstruction_mode="coverage")
+
+    def coverage() -> float:  # trained by the default ADE, measured by average Hausdorff
+        return compute_loss(model.generate(batch), batch, hausdorff, grid)[1]["reconstruction"]
 
     start = coverage()
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)

@@ -31,4 +31,6 @@ def test_readme_planner_example_runs(monkeypatch, capsys):
     monkeypatch.chdir(ROOT)
     exec(compile(readme_example(), "README.md", "exec"), {})
     out = capsys.readouterr().out
-    assert out.startswith("no_clear_path")  # the indoor room: every 15 m path meets a wall
+    # The indoor room: the shipped mtg ends two paths inside it, short of the walls, and
+    # chooses one of them; the others meet a wall and are reported blocked.
+    assert out.startswith("ok")

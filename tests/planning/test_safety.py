@@ -101,12 +101,14 @@ def test_real_room_scan_leaves_no_path_reported_clear_through_its_walls(name):
     planner = Planner(name)
     plan = planner.plan_clouds([XT16])
     # The walls, independently of the safety check: in each 2-degree sector, the farthest
-    # return at wall height (0.3-1.5 m above the floor) within 20 m.
+    # return at wall height (0.3-1.5 m above the floor) from 1 m (as the check, taking nearer
+    # returns for the robot's own body or its carrier) to 20 m.
     pts = cloud_to_scan(XT16, SENSOR).scan.points()[:, :3]
     floor = -0.9
     wall = pts[(pts[:, 2] > floor + 0.3) & (pts[:, 2] < floor + 1.5)]
     d = np.hypot(wall[:, 0], wall[:, 1])
-    wall, d = wall[d < 20], d[d < 20]
+    near = (d > SafetyConfig().ignore_within) & (d < 20)  # closer returns are the robot itself
+    wall, d = wall[near], d[near]
     sector = np.floor(np.degrees(np.arctan2(wall[:, 1], wall[:, 0])) / 2).astype(int) + 90
     farthest = np.zeros(180)
     np.maximum.at(farthest, sector, d)
@@ -118,7 +120,11 @@ def test_real_room_scan_leaves_no_path_reported_clear_through_its_walls(name):
         p = np.concatenate([a + dense * (b - a) for a, b in zip(seg[:-1], seg[1:], strict=True)])
         s = np.floor(np.degrees(np.arctan2(p[:, 1], p[:, 0])) / 2).astype(int) + 90
         assert np.all(np.hypot(p[:, 0], p[:, 1]) < farthest[s] + 1e-6), f"path {k}"
-    assert plan.status == "no_clear_path"  # a 15 m path does not fit in the room
+    # No goal was given: the plan is no_clear_path exactly when every path is blocked. A 15 m
+    # path straight ahead does not fit in the room; a generator may end paths inside it.
+    assert plan.status == ("no_clear_path" if plan.blocked.all() else "no_goal")
+    if name == "straight":
+        assert plan.status == "no_clear_path"
 
 
 def test_obstacle_share_is_the_colliding_share_of_path_length(wall_obs):

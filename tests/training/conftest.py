@@ -12,6 +12,14 @@ def straight_run(tmp_path_factory):
     return train(tiny_config(out, checkpoint_every=2, log_every=3), datasets=datasets())
 
 
+@pytest.fixture(scope="session")
+def straight_constant_run(tmp_path_factory):
+    """The straight run at a constant rate, for resumes that lift max_steps (the cosine
+    schedule spans max_steps, so lifting it changes the rates of the steps already taken)."""
+    out = tmp_path_factory.mktemp("straight-constant") / "run"
+    return train(tiny_config(out, lr_schedule="constant"), datasets=datasets())
+
+
 @pytest.fixture
 def tiny_model():
     def build(variant="mtg", **model):

@@ -171,16 +171,16 @@ def test_resume_after_sigkill_of_a_training_process(tmp_path, straight_run):
         assert torch.allclose(resumed[k], straight[k], rtol=1e-5, atol=1e-6), k
 
 
-def test_max_steps_stops_mid_epoch_and_a_resume_continues(tmp_path, straight_run):
-    cfg = tiny_config(tmp_path / "run", max_steps=4)
+def test_max_steps_stops_mid_epoch_and_a_resume_continues(tmp_path, straight_constant_run):
+    cfg = tiny_config(tmp_path / "run", max_steps=4, lr_schedule="constant")
     first = train(cfg, datasets=datasets())
     assert (first.step, first.stopped) == (4, "max_steps")
     assert read_meta(first.last).state["batch_in_epoch"] == 1
     assert first.metrics  # validated before stopping
-    more = tiny_config(tmp_path / "run", max_steps=None)
+    more = tiny_config(tmp_path / "run", max_steps=None, lr_schedule="constant")
     result = train(more, resume=True, datasets=datasets())
     assert (result.step, result.stopped) == (9, "epochs")
-    assert_same_weights(weights(result.last), weights(straight_run.last))
+    assert_same_weights(weights(result.last), weights(straight_constant_run.last))
 
 
 def test_time_budget_stops_the_run(tmp_path):
@@ -242,14 +242,17 @@ def test_fine_tuning_starts_from_the_given_weights(tmp_path, straight_run):
         assert torch.allclose(v, start[k], atol=1e-6), k
 
 
-def test_train_from_args_reads_yaml_overrides_and_resumes(tmp_path, monkeypatch, straight_run):
+def test_train_from_args_reads_yaml_overrides_and_resumes(
+    tmp_path, monkeypatch, straight_constant_run
+):
     monkeypatch.setattr(loop, "_open_datasets", lambda cfg: datasets())
     run = str(tmp_path / "run")
     path = tmp_path / "train.yaml"
     settings = {"out": run, "device": "cpu", "progress": False, "tensorboard": False}
     path.write_text(yaml.safe_dump({**settings, "lr": 0.001, "epochs": 3, "model": TINY_MODEL}))
-    first = train_from_args(str(path), "mtg", ["batch_size=4", "max_steps=4"], resume=False)
+    overrides = ["batch_size=4", "max_steps=4", "lr_schedule=constant"]
+    first = train_from_args(str(path), "mtg", overrides, resume=False)
     assert (first.step, first.stopped) == (4, "max_steps")
     result = train_from_args(None, None, [f"out={run}", "max_steps=null"], resume=True)
     assert (result.step, result.stopped) == (9, "epochs")
-    assert_same_weights(weights(result.last), weights(straight_run.last))
+    assert_same_weights(weights(result.last), weights(straight_constant_run.last))

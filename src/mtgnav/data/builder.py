@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import multiprocessing as mp
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -67,8 +67,19 @@ class DatasetConfig:
     sample_stride: int = 2  # lidar frames between consecutive samples (2: 1 m apart at 1.5 m/s)
     split: tuple[float, float, float] = (0.8, 0.1, 0.1)
     seed: int = 0
+    # [m] each world's lidar sits at a height drawn uniformly from this range (robots differ);
+    # None: always ``sensor.mount_height``. The manifest keeps the nominal ``sensor``.
+    mount_height_range: tuple[float, float] | None = (0.4, 1.0)
 
     def __post_init__(self) -> None:
+        if self.mount_height_range is not None:
+            mh = self.mount_height_range
+            if len(mh) != 2 or not 0 < mh[0] <= mh[1] < 100:
+                raise ConfigError(
+                    "DatasetConfig.mount_height_range must be (lo, hi) with 0 < lo <= hi < 100 m "
+                    f"or null, got {mh}"
+                )
+            self.mount_height_range = (float(mh[0]), float(mh[1]))
         if self.frames_per_world < 1:
             raise ValueError(f"frames_per_world must be >= 1, got {self.frames_per_world}")
         if self.sample_stride < 1:
@@ -96,9 +107,23 @@ class WorldSpec:
     context: tuple[float, float, float, float] | None = None
 
 
+# What the ground truth's view rule (``groundtruth.paths.view_mask``) changed, per world.
+_VIEW_STATS = ("view_dropped_paths", "view_changed_frames", "view_emptied_frames")
+
+
 def world_seed(base: int, index: int) -> int:
     """Independent, reproducible seed of world ``index`` of a dataset seeded ``base``."""
     return int(np.random.SeedSequence([base, index]).generate_state(1)[0])
+
+
+def world_mount_height(cfg: DatasetConfig, seed: int) -> float:
+    """Lidar mount height [m] of the world seeded ``seed``: drawn from ``mount_height_range``
+    by a generator of its own (the world's other draws stay as they were), else nominal."""
+    if cfg.mount_height_range is None:
+        return float(cfg.sensor.mount_height)
+    lo, hi = cfg.mount_height_range
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x6D6F756E]))
+    return float(rng.uniform(lo, hi))
 
 
 def occlusion_share(ranges: np.ndarray, geometry, gt: np.ndarray) -> float:
@@ -130,7 +155,10 @@ def simulate_world(
     ``drive_map`` (default ``world``) is where routes may go (an area of a user's map, whose
     ``world`` is the area's context: see ``area_specs``).
     """
-    task, sensor = cfg.task, cfg.sensor
+    task = cfg.task
+    # This robot's lidar: the nominal sensor at the world's mount height (drive and lidar alike).
+    height = world_mount_height(cfg, seed)
+    sensor = replace(cfg.sensor, mount_height=height)
     world.require_traversable(task.profile)
     rng = np.random.default_rng(seed)
     seeds = rng.integers(0, 2**31 - 1, size=4)
@@ -142,12 +170,16 @@ def simulate_world(
     planner = GroundTruthPlanner(world, task, cfg.groundtruth)
 
     frames, paths, unreachable, raw_counts = [], [], 0, []
+    view = dict.fromkeys(_VIEW_STATS, 0)
     for i in range(sensor.n_scans - 1, len(dr.lidar_t), cfg.sample_stride):
         if len(frames) == cfg.frames_per_world:
             break
         gt = planner.plan(dr.lidar_poses[i])
+        view["view_dropped_paths"] += gt.dropped
+        view["view_changed_frames"] += int(gt.changed)
         if len(gt.paths) == 0:
             unreachable += 1
+            view["view_emptied_frames"] += int(gt.dropped > 0)
             continue
         frames.append(i)
         paths.append(gt.paths.astype(np.float32))
@@ -204,7 +236,8 @@ def simulate_world(
         ),
         sample_occlusion=np.array(occl, np.float32),
         sample_people=np.array(people, np.int32),
-        stats={"unreachable_frames": unreachable, "raw_paths": int(sum(raw_counts))},
+        sample_mount_height=np.full(len(frames), height, np.float32),
+        stats={"unreachable_frames": unreachable, "raw_paths": int(sum(raw_counts)), **view},
     )
 
 
@@ -369,6 +402,10 @@ def make_manifest(
             "scans": int(sum(e["n_scans"] for e in entries)),
             "gt_paths": int(sum(e["n_gt_paths"] for e in entries)),
             "unreachable_frames": int(sum(e["stats"]["unreachable_frames"] for e in entries)),
+            **{
+                k: int(sum(e["stats"].get(k, 0) for e in entries))
+                for k in ("raw_paths", *_VIEW_STATS)
+            },
             "bytes": int(sum(e["bytes"] for e in entries)),
             "empty_worlds": [e["name"] for e in entries if e["n_samples"] == 0],
             **{f"{k}_samples": _split_samples(entries, v) for k, v in splits.items()},

@@ -8,7 +8,9 @@ Each item is a dict of NumPy arrays:
 - ``gt_paths`` (G, T, 2) float32, robot frame, origin excluded (T = ``task.n_waypoints``);
 - ``dist_field`` (H, W) float32 *signed* distance [m] to the nearest non-traversable cell on the
   local grid (negative inside non-traversable ground), derived on load from the world map;
-- ``pose`` (3,) float64 true pose, ``occlusion`` float, ``index`` int.
+- ``pose`` (3,) float64 true pose, ``occlusion`` float, ``index`` int;
+- ``mount_height`` float: the lidar height [m] the sample was recorded at (datasets built with
+  ``mount_height_range`` draw one per world; older shards: the manifest's nominal height).
 
 ``collate`` pads the variable number of ground-truth paths and adds ``gt_mask`` (B, G).
 """
@@ -162,7 +164,14 @@ class MTGDataset(Dataset):
             "pose": pose,
             "occlusion": float(s.sample_occlusion[i]),
             "index": index,
+            "mount_height": self.mount_height(index),
         }
+
+    def mount_height(self, index: int) -> float:
+        """Lidar height [m] sample ``index`` was recorded at (nominal for older shards)."""
+        w, i = self.locate(index)
+        heights = self.shards[w].sample_mount_height
+        return float(self.sensor.mount_height if heights is None else heights[i])
 
     def world_of(self, index: int):
         """The semantic map of the world a sample comes from."""
@@ -205,4 +214,6 @@ def collate(items: list[dict[str, Any]]) -> dict[str, torch.Tensor]:
     batch["gt_mask"] = torch.from_numpy(mask)
     batch["occlusion"] = torch.tensor([it["occlusion"] for it in items])
     batch["index"] = torch.tensor([it["index"] for it in items])
+    if all("mount_height" in it for it in items):
+        batch["mount_height"] = torch.tensor([it["mount_height"] for it in items])
     return batch

@@ -44,7 +44,9 @@ class WorldRecord:
     scan_pose (S, 3); odom_stamp (M,); odom (M, 2) (v [m/s], w [rad/s]); sample_scans (N, 3)
     and sample_odom (N, 10) indices, oldest first; sample_pose (N, 3); gt_offsets (N + 1,) into
     gt_paths (P, 16, 2) robot frame; sample_occlusion (N,) share of ground-truth waypoints the
-    newest scan cannot see; sample_people (N,) pedestrians within 15 m in the field of view.
+    newest scan cannot see; sample_people (N,) pedestrians within 15 m in the field of view;
+    sample_mount_height (N,) lidar height [m] the sample was recorded at (None: not recorded,
+    the manifest's nominal ``sensor.mount_height``; older shards lack it).
     """
 
     name: str
@@ -64,6 +66,7 @@ class WorldRecord:
     sample_occlusion: np.ndarray
     sample_people: np.ndarray
     stats: dict[str, Any] = field(default_factory=dict)
+    sample_mount_height: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -117,6 +120,12 @@ def write_shard(rec: WorldRecord, path: Path, settings_id: str) -> dict[str, Any
                 "occlusion", data=rec.sample_occlusion.astype(np.float32), track_times=False
             )
             g.create_dataset("people", data=rec.sample_people.astype(np.int32), track_times=False)
+            if rec.sample_mount_height is not None:
+                g.create_dataset(
+                    "mount_height",
+                    data=rec.sample_mount_height.astype(np.float32),
+                    track_times=False,
+                )
     entry = {
         "name": rec.name,
         "seed": rec.seed,
@@ -162,6 +171,8 @@ def content_hash(rec: WorldRecord, ranges_q: np.ndarray) -> str:
         "occlusion": rec.sample_occlusion.astype(np.float32),
         "people": rec.sample_people.astype(np.int32),
     }
+    if rec.sample_mount_height is not None:  # absent: the hash of a shard without it, as before
+        arrays["mount_height"] = rec.sample_mount_height.astype(np.float32)
     for key, a in arrays.items():
         a = np.ascontiguousarray(a)
         h.update(f"{key}:{a.dtype.str}:{a.shape};".encode())
@@ -211,6 +222,7 @@ class Shard:
     gt_paths: np.ndarray
     sample_occlusion: np.ndarray
     sample_people: np.ndarray
+    sample_mount_height: np.ndarray | None = None  # (N,) [m]; None in shards without it
 
     def ranges(self, scans: np.ndarray) -> np.ndarray:
         """Range images (S, R, W) float32 [m] of the given scan indices."""
@@ -256,6 +268,7 @@ def read_shard(path: Path) -> Shard:
                 gt_paths=sa["gt_paths"][()],
                 sample_occlusion=sa["occlusion"][()],
                 sample_people=sa["people"][()],
+                sample_mount_height=sa["mount_height"][()] if "mount_height" in sa else None,
             )
     except DatasetError:
         raise

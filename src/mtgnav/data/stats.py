@@ -40,6 +40,16 @@ def dataset_stats(root: str | Path) -> dict[str, Any]:
     out["samples"] = counts["samples"]
     out["unreachable_frames_excluded"] = counts["unreachable_frames"]
     out["bytes_per_sample"] = counts["bytes"] / max(counts["samples"], 1)
+    if "view_dropped_paths" in counts:  # built with the ground truth's view rule
+        planned = counts["samples"] + counts["unreachable_frames"]
+        dropped = counts["view_dropped_paths"]
+        out["view_rule"] = {
+            "dropped_paths": dropped,
+            "share_of_paths": dropped / max(dropped + counts.get("raw_paths", 0), 1),
+            "changed_frames": counts["view_changed_frames"],
+            "share_of_frames": counts["view_changed_frames"] / max(planned, 1),
+            "emptied_frames": counts["view_emptied_frames"],
+        }
     return out
 
 
@@ -57,5 +67,13 @@ def format_stats(st: dict[str, Any]) -> str:
         lines.append(
             f"{split:<6} {s['worlds']:>6} {s['samples']:>8} {s['paths_per_sample_mean']:>12.2f} "
             f"{s['share_occluded']:>9.1%} {s['share_with_people_in_view']:>7.1%}  {hist}"
+        )
+    if "view_rule" in st:
+        v = st["view_rule"]
+        lines.append(
+            f"view rule: {v['dropped_paths']} candidate paths dropped ({v['share_of_paths']:.1%}: "
+            f"turning around or ending outside the view), {v['changed_frames']} frames with "
+            f"another covering set ({v['share_of_frames']:.1%}), {v['emptied_frames']} left "
+            "without a path"
         )
     return "\n".join(lines)

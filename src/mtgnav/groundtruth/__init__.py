@@ -6,6 +6,7 @@ from mtgnav.groundtruth.paths import (
     GroundTruthPlanner,
     reduce_paths,
     resample_polyline,
+    view_mask,
 )
 from mtgnav.groundtruth.planner import (
     Costmap,
@@ -30,4 +31,5 @@ __all__ = [
     "resample_polyline",
     "string_pull",
     "trace_path",
+    "view_mask",
 ]

@@ -6,8 +6,11 @@ radius, field of view, horizon D and waypoint count T. Candidate targets are the
 at distance D (to D + ``target_band``) from the robot within the field of view; per angular bin
 of ``target_spacing_deg`` the cell with the most clearance is kept (nearest to D on ties). Each
 target's tree path is string-pulled (``planner.string_pull``), truncated to D of arc length and
-resampled to T waypoints; the raw set is
-then reduced to a small covering set (greedy set cover) under the average Hausdorff distance.
+resampled to T waypoints. Paths outside the view are then dropped (``view_mask``, the paper's
+"traversable directions in the robot's 120 degree perception"): a target inside the field of
+view can still be reached by a path that first turns around behind the robot, or whose first D
+metres end outside the view after a detour. The remaining set is reduced to a small covering
+set (greedy set cover) under the average Hausdorff distance.
 """
 
 from __future__ import annotations
@@ -45,6 +48,9 @@ class GroundTruthConfig:
     max_detour: float = 2.0  # keep targets whose path length <= max_detour * D
     merge_threshold: float = 1.5  # paths closer than this (average Hausdorff) merge
     start_radius: float = 1.0  # a blocked robot starts from the nearest free cell this close
+    behind_slack: float = 0.3  # a waypoint may lie this far behind the robot (x >= -slack)
+    end_slack_deg: float = 5.0  # a path's end may lie this far outside the field of view
+    view_rule: bool = True  # drop paths outside the view (``view_mask``); False: keep all
 
     def __post_init__(self) -> None:
         positive = (
@@ -63,6 +69,8 @@ class GroundTruthConfig:
             "target_band",
             "merge_threshold",
             "start_radius",
+            "behind_slack",
+            "end_slack_deg",
         )
         for name in nonneg:
             if not getattr(self, name) >= 0:
@@ -94,12 +102,16 @@ class GroundTruth:
             (i + 1) * L / T from the robot; the origin itself is excluded.
         targets: (N, 2) float32 target positions, ordered by angle (right to left).
         selected: (G,) int64 index into ``raw_paths`` of each path in ``paths``.
+        dropped: number of paths the view rule removed (not in ``raw_paths``).
+        changed: True when the view rule changed the covering set (``paths``) of this frame.
     """
 
     paths: np.ndarray
     raw_paths: np.ndarray
     targets: np.ndarray
     selected: np.ndarray
+    dropped: int = 0
+    changed: bool = False
 
     @property
     def reachable(self) -> bool:
@@ -154,6 +166,25 @@ def _tree_paths(parent, cost, targets, origin, skip_start, length, n):
             pts[i - first + 1, 1] = cells[i, 1] + 0.5
         out[t] = resample_polyline(string_pull(cost, pts), length, n)
     return out
+
+
+def view_mask(paths: np.ndarray, task: TaskSpec, behind_slack: float, end_slack_deg: float):
+    """(N,) bool: which robot-frame paths (N, T, 2) stay in the view the task generates for.
+
+    The rule (documented in the README, "Ground truth"): a path is kept when
+    1. no waypoint lies more than ``behind_slack`` behind the robot (x >= -slack): it does not
+       start by turning around, and never crosses behind the robot's lateral axis;
+    2. its last waypoint lies within fov/2 + ``end_slack_deg`` of straight ahead.
+    In between, a path may bend out of the field of view (around a building corner, into a
+    side walkway) as long as it stays ahead of the robot and comes back to end inside it.
+    """
+    paths = np.asarray(paths, dtype=np.float64)
+    if paths.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    ahead = (paths[..., 0] >= -behind_slack).all(axis=-1)
+    end = paths[:, -1]
+    bearing = np.degrees(np.abs(np.arctan2(end[:, 1], end[:, 0])))
+    return ahead & (bearing <= task.fov_deg / 2 + end_slack_deg)
 
 
 def reduce_paths(paths: np.ndarray, threshold: float) -> np.ndarray:
@@ -241,8 +272,16 @@ class GroundTruthPlanner:
         offset = np.array([r0, c0], dtype=np.float64)
         raw = to_robot_frame(cm.frame.from_grid(rc_paths + offset), pose).astype(np.float32)
         targets = to_robot_frame(cm.frame.cell_centre(cells + offset), pose).astype(np.float32)
+        if not c.view_rule:
+            selected = reduce_paths(raw, c.merge_threshold)
+            return GroundTruth(raw[selected], raw, targets, selected)
+        keep = view_mask(raw, self.task, c.behind_slack, c.end_slack_deg)
+        before = raw[reduce_paths(raw, c.merge_threshold)]
+        raw, targets = raw[keep], targets[keep]
         selected = reduce_paths(raw, c.merge_threshold)
-        return GroundTruth(raw[selected], raw, targets, selected)
+        paths = raw[selected]
+        changed = paths.shape != before.shape or not np.array_equal(paths, before)
+        return GroundTruth(paths, raw, targets, selected, int((~keep).sum()), bool(changed))
 
     def _targets(self, length, clearance, local, yaw) -> np.ndarray:
         """Target cells (N, 2) int64 in the crop, one per angular bin, ordered right to left."""

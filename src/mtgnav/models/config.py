@@ -7,9 +7,13 @@ share every layer size, the encoder and the decoder; they differ only in the met
 | preset | latent | attention | reconstruction | diversity | traversability |
 |--------|--------|-----------|----------------|-----------|----------------|
 | cvae   | sample | off       | nearest        | none      | 0              |
-| dlow   | dlow   | off       | coverage       | dlow      | 0              |
-| mtg1   | dlow   | off       | coverage       | mtg       | 5              |
-| mtg    | dlow   | on        | coverage       | mtg       | 5              |
+| dlow   | dlow   | off       | nearest        | dlow      | 0              |
+| mtg1   | dlow   | off       | nearest        | mtg       | 5              |
+| mtg    | dlow   | on        | nearest        | mtg       | 5              |
+
+All four reconstruct by the index-aligned waypoint distance (``nearest``) since the weights of
+release 3: the paper's average-Hausdorff form (``coverage``) capped memorised coverage at 0.77
+against 0.90 (docs/memorisation.md); it stays available as ``loss.reconstruction_mode``.
 
 ``released_sizes()`` is a ModelConfig with the layer sizes of the authors' released code, kept
 for the side-by-side speed benchmark (``benchmarks/bench_model.py``).
@@ -188,8 +192,12 @@ class LossConfig:
     # coverage: each ground-truth path to its nearest generated path by average Hausdorff
     #   distance (Eq. fianl_cvae_loss); nearest: classic min-of-K, the same assignment by the
     #   index-aligned mean waypoint distance (ADE), which is also the distance penalised.
-    reconstruction_mode: Literal["coverage", "nearest"] = "coverage"
+    reconstruction_mode: Literal["coverage", "nearest"] = "nearest"
     diversity_mode: Literal["mtg", "dlow", "none"] = "mtg"
+    # Which generated path each ground truth trains (reconstruction, final point, and MTG's
+    # effective paths): nearest: its nearest (the paper), two ground truths may share one;
+    # unique: a one-to-one matching of least total distance (Hungarian).
+    assignment: Literal["nearest", "unique"] = "nearest"
 
     # Term settings.
     dlow_sigma: float = 100.0  # [m^2] DLow's scale of the squared distance of flattened paths
@@ -268,9 +276,7 @@ def released_sizes() -> ModelConfig:
 PRESETS: dict[str, tuple[ModelConfig, LossConfig]] = {
     "cvae": (
         ModelConfig(latent="sample", attention=False),
-        LossConfig(
-            reconstruction_mode="nearest", diversity_mode="none", diversity=0.0, traversability=0.0
-        ),
+        LossConfig(diversity_mode="none", diversity=0.0, traversability=0.0),
     ),
     "dlow": (
         ModelConfig(latent="dlow", attention=False),

@@ -16,8 +16,10 @@ non-traversable ground minus the distance to the nearest traversable cell. An un
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
+from scipy.optimize import linear_sum_assignment
 
 from mtgnav.metrics_torch import pairwise_hausdorff
 from mtgnav.models.config import LossConfig
@@ -46,6 +48,28 @@ def nearest_generated(dist: torch.Tensor) -> torch.Tensor:
     """
     with torch.no_grad():
         return dist.argmin(-1)
+
+
+def unique_assignment(dist: torch.Tensor, gt_mask: torch.Tensor) -> torch.Tensor:
+    """Index (B, G) of a distinct generated path for each valid ground truth; dist (B, G, K).
+
+    The assignment of least total distance (Hungarian, ``scipy.optimize.linear_sum_assignment``)
+    among one-to-one matchings: unlike ``nearest_generated``, two ground-truth paths never share
+    one generated path, which would be trained to their average while another path idles.
+    Frames with more valid ground truths than K match K of them; the rest take their nearest.
+    Padding entries keep their nearest (they are masked out by every term). No gradient.
+    """
+    with torch.no_grad():
+        out = dist.argmin(-1)
+        d, valid = dist.detach().cpu().numpy(), gt_mask.cpu().numpy()
+        fixed = out.cpu().numpy()
+        for b in range(d.shape[0]):
+            rows = np.flatnonzero(valid[b])
+            if len(rows) == 0:
+                continue
+            r, c = linear_sum_assignment(d[b, rows])
+            fixed[b, rows[r]] = c
+        return torch.as_tensor(fixed, device=dist.device)
 
 
 def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
@@ -205,7 +229,10 @@ def compute_loss(
             dist = pairwise_hausdorff(gt, gen)  # (B, G, K) average Hausdorff (Eq. hausdorff)
         else:
             dist = mean_waypoint_distance(gt, gen)  # (B, G, K)
-        nearest = nearest_generated(dist)  # (B, G)
+        if cfg.assignment == "unique":
+            nearest = unique_assignment(dist, mask)  # (B, G)
+        else:
+            nearest = nearest_generated(dist)  # (B, G)
         if cfg.reconstruction > 0:
             terms["reconstruction"] = (cfg.reconstruction, reconstruction_loss(dist, nearest, mask))
         if cfg.final > 0:

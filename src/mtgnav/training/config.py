@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 
 from mtgnav.config import ConfigError, apply_overrides, from_dict, read_yaml, to_dict
 from mtgnav.models.checkpoint import V1_MODEL_FIELDS
 from mtgnav.models.config import PRESETS, LossConfig, ModelConfig
+from mtgnav.training.augment import AugmentConfig
 
 DEFAULT_VARIANT = "mtg"
 
@@ -45,9 +47,13 @@ class TrainConfig:
     max_steps: int | None = None  # stop after this many optimiser steps in total
     max_minutes: float | None = None  # budget of training time [min], summed over resumes
 
-    # Optimisation (AdamW, constant learning rate).
+    # Optimisation (AdamW). cosine: lr decays to lr_min at the last step (max_steps, else all
+    # epochs); worth +0.13 memorised coverage with ADE over the constant rate at 3,000 steps
+    # (docs/memorisation.md), which oscillates instead of settling.
     batch_size: int = 32
-    lr: float = 1e-4
+    lr: float = 1e-3
+    lr_schedule: Literal["constant", "cosine"] = "cosine"
+    lr_min: float = 1e-5
     weight_decay: float = 1e-4
     grad_clip: float | None = 10.0  # max global gradient norm; None disables clipping
     explode_threshold: float = 1e6  # a loss above this (or a non-finite one) stops the run
@@ -64,6 +70,17 @@ class TrainConfig:
 
     model: ModelConfig = field(default_factory=lambda: _preset(DEFAULT_VARIANT)[0])
     loss: LossConfig = field(default_factory=lambda: _preset(DEFAULT_VARIANT)[1])
+    # Train-time augmentation of the training batches (never validation); configs saved
+    # before it existed load with these defaults.
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
+
+    def lr_at(self, step: int, total: int) -> float:
+        """Learning rate of optimiser step ``step`` (0-based) of ``total``."""
+        if self.lr_schedule == "constant" or total <= 1:
+            return self.lr
+        frac = min(step / (total - 1), 1.0)
+        lo = min(self.lr_min, self.lr)
+        return lo + 0.5 * (self.lr - lo) * (1.0 + math.cos(math.pi * frac))
 
     def __post_init__(self) -> None:
         _preset(self.variant)
@@ -79,6 +96,8 @@ class TrainConfig:
             raise ConfigError(f"max_minutes must be > 0 or null, got {self.max_minutes}")
         if not self.lr > 0:
             raise ConfigError(f"lr must be > 0, got {self.lr}")
+        if not self.lr_min > 0:
+            raise ConfigError(f"lr_min must be > 0, got {self.lr_min}")
         if not self.weight_decay >= 0:
             raise ConfigError(f"weight_decay must be >= 0, got {self.weight_decay}")
         if self.grad_clip is not None and not self.grad_clip > 0:
@@ -118,7 +137,12 @@ def train_config_from_data(
         raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
     variant = _variant_of(data, overrides)
     model, loss = _preset(variant)
-    base = {"variant": variant, "model": to_dict(model), "loss": to_dict(loss)}
+    base = {
+        "variant": variant,
+        "model": to_dict(model),
+        "loss": to_dict(loss),
+        "augment": to_dict(AugmentConfig()),  # so ``augment.enabled=false`` overrides apply
+    }
     merged = apply_overrides(_merge(base, copy.deepcopy(data)), overrides)
     model_data = merged.get("model")
     moved = sorted(set(model_data) & set(V1_MODEL_FIELDS)) if isinstance(model_data, dict) else []

@@ -45,6 +45,7 @@ from mtgnav.metrics_torch import coverage_rate, local_non_traversable
 from mtgnav.models import compute_loss, make_model
 from mtgnav.models.checkpoint import require_specs
 from mtgnav.spec import spec_mismatch
+from mtgnav.training.augment import augment_batch, augment_seed
 from mtgnav.training.checkpoint import (
     CheckpointError,
     DatasetInfo,
@@ -634,6 +635,16 @@ class _Trainer:
             f"training stopped at step {self.step + 1} (epoch {self.epoch + 1}): {what}; {where}"
         )
 
+    def _augment(self, batch: dict[str, Any]) -> dict[str, Any]:
+        """A training batch with ``cfg.augment``'s sensor artefacts. Its own generator, seeded by
+        (seed, rank, step), leaves the global RNG (the model's noise) alone and makes a resumed
+        run augment each step as the unbroken run did."""
+        aug = self.cfg.augment
+        if not aug.active:
+            return batch
+        gen = torch.Generator().manual_seed(augment_seed(self.cfg.seed, self.dst.rank, self.step))
+        return augment_batch(batch, aug, gen, self.info.sensor.azimuth_resolution_deg)
+
     def _train_step(self, batch: dict[str, Any]) -> dict[str, float]:
         net = self.ddp or self.model
         out = net(batch)
@@ -646,6 +657,9 @@ class _Trainer:
                 if bad
                 else "the loss exploded on another rank"
             )
+        total = self.cfg.max_steps or self.cfg.epochs * self.n_batches
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.cfg.lr_at(self.step, total)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         clip = self.cfg.grad_clip if self.cfg.grad_clip is not None else float("inf")
@@ -678,7 +692,7 @@ class _Trainer:
                 dynamic_ncols=True,
             )
             for raw in bar:
-                logs = self._train_step(_to_device(raw, self.device))
+                logs = self._train_step(self._augment(_to_device(raw, self.device)))
                 self.step += 1
                 self.batch_in_epoch += 1
                 if not self.loss_keys:

@@ -23,6 +23,7 @@ class Cls(IntEnum):
     BUSH = 7
     CURB = 8  # curbs and stairs
     WATER = 9
+    OBSTACLE = 10  # street furniture, parked vehicles, fences, barriers, columns: solid
 
 
 NUM_CLASSES = len(Cls)
@@ -41,6 +42,7 @@ CLASS_COLORS: np.ndarray = np.array(
         (90, 150, 70),  # bush
         (230, 190, 60),  # curb / stairs
         (70, 140, 220),  # water
+        (150, 60, 160),  # obstacle
     ],
     dtype=np.uint8,
 )

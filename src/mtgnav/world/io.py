@@ -87,6 +87,7 @@ _GND_FOLD = {
     Cls.TREE: Cls.BUILDING,
     Cls.BUSH: Cls.BUILDING,
     Cls.WATER: Cls.BUILDING,
+    Cls.OBSTACLE: Cls.BUILDING,
 }
 # PIL modes readable as 8-bit pixels, and what to convert them to ("P" depends on transparency).
 _PIXEL_MODES = {

@@ -3,8 +3,10 @@
 A campus is a few roads (with curbs, crosswalks with ramps and roadside sidewalks, some with a
 grass verge) crossing a lawn; buildings (rectangles and L shapes) ringed by sidewalks; plazas; an
 occasional pond; lawn paths that join building entrances, plazas and the road sidewalks (straight
-and dog-leg, with junctions, loops and dead ends); and trees and bushes, many right beside the
-paths. Shapes are drawn on boolean layers in map-frame metres and composed once, so a
+and dog-leg, with junctions, loops and dead ends); trees and bushes, many right beside the
+paths; and near obstacles on the paved ground (class OBSTACLE): bollards, benches, parked cars and
+bikes, fences across dead ends, construction barriers, walled dead-end alleys and walled halls
+with columns. Shapes are drawn on boolean layers in map-frame metres and composed once, so a
 200 m x 200 m world at 0.1 m takes well under a second.
 """
 
@@ -53,6 +55,9 @@ _PROBABILITIES = (
     "path_tree_prob",
     "hedge_prob",
     "pond_prob",
+    "parking_prob",
+    "bike_rack_prob",
+    "fence_prob",
 )
 _DENSITIES = (
     "building_density",
@@ -61,6 +66,11 @@ _DENSITIES = (
     "dead_end_density",
     "tree_density",
     "bush_density",
+    "bollard_row_density",
+    "bench_density",
+    "barrier_density",
+    "alley_density",
+    "hall_density",
 )
 
 
@@ -103,6 +113,15 @@ class CampusConfig:
     hedge_prob: float = 0.3  # chance of a hedge along a building side or lawn path
     pond_prob: float = 0.5
     pond_size: Range = (8.0, 20.0)
+    # Near obstacles (class OBSTACLE, painted over sidewalk only).
+    bollard_row_density: float = 2.5  # rows of bollards along roadside sidewalks / plaza edges
+    bench_density: float = 5.0  # benches beside lawn paths and on plazas
+    parking_prob: float = 0.5  # chance that a plaza holds a row of parked cars
+    bike_rack_prob: float = 0.5  # chance that a plaza holds a bike rack (3-8 bikes)
+    fence_prob: float = 0.6  # chance that a dead-end path is closed by a fence or wall
+    barrier_density: float = 3.0  # construction barriers across walkways
+    alley_density: float = 1.5  # dead-end alleys, 2-4 m wide, running into a building wall
+    hall_density: float = 0.5  # walled halls with doorways and a grid of columns
 
     def __post_init__(self) -> None:
         if len(self.size_m) != 2 or not all(math.isfinite(s) and s >= 40.0 for s in self.size_m):
@@ -341,7 +360,7 @@ class _Campus:
         self.cres = self.k * self.res
         self.layers = {
             n: Canvas(self.shape, self.res)
-            for n in ("walk", "bld", "water", "planter", "bush", "tree")
+            for n in ("walk", "bld", "water", "planter", "bush", "tree", "obst", "wall", "door")
         }
         self.hw_max = cfg.path_width[1] / 2
         self.nodes: list[_Node] = []
@@ -349,6 +368,8 @@ class _Campus:
         self.block_groups: list[int] = []
         self.segments: list[tuple[np.ndarray, np.ndarray, float]] = []  # lawn paths drawn
         self.trees: list[tuple[np.ndarray, float]] = []
+        self.spurs: list[tuple[np.ndarray, np.ndarray, float]] = []  # dead ends and alleys
+        self.plaza_rects: list[_Rect] = []
         self._groups = 0
 
     def _count(self, per_ha: float, area_ha: float | None = None) -> int:
@@ -646,6 +667,7 @@ class _Campus:
                     continue
                 group = self.block_groups[b]
                 self.paved.append(("rect", draw))
+                self.plaza_rects.append(_Rect(check.centre, check.size, angle))
                 self.nodes.append(_Node(rim + out * depth / 2, group, None, False))
             else:
                 centre = self._random_point()
@@ -663,9 +685,54 @@ class _Campus:
                         self.trees.append((centre, min(self._u(cfg.tree_radius), pr - 0.2)))
                 else:
                     self.paved.append(("rect", draw))
+                    self.plaza_rects.append(draw)
                 self.nodes.append(_Node(centre, group, None, False))
             self._occupy([draw], 0.5)
             placed += 1
+
+    def halls(self) -> None:
+        """Wide indoor-like halls: a paved 15-30 m rectangle walled 0.3 m thick with 2-3
+        doorways (lawn paths that cross a wall open it too) and a grid of columns inside."""
+        cfg, rng = self.cfg, self.rng
+        target = self._count(cfg.hall_density)
+        placed = 0
+        for _ in range(40 * target):
+            if placed == target:
+                break
+            angle = math.radians(rng.uniform(-1, 1) * cfg.road_angle_jitter_deg)
+            rect = _Rect(self._random_point(), tuple(rng.uniform(15.0, 30.0, 2)), angle)
+            if not self._fits([rect], 1.5):
+                continue
+            placed += 1
+            self._occupy([rect], 1.0)
+            self.paved.append(("rect", rect))
+            self.nodes.append(_Node(rect.centre, self._solo(), None, False))
+            corners = rect.polygon()  # counter-clockwise
+            doors = set(rng.choice(4, size=int(rng.integers(2, 4)), replace=False).tolist())
+            for k in range(4):
+                p0, p1 = corners[k], corners[(k + 1) % 4]
+                d = p1 - p0
+                n = float(np.linalg.norm(d))
+                inward = np.array([-d[1], d[0]]) / n
+                p0, p1 = p0 + inward * 0.2, p1 + inward * 0.2
+                if k in doors:
+                    w = rng.uniform(1.5, 3.0)
+                    s0 = rng.uniform(2.0, n - 2.0 - w)
+                    self.layers["wall"].segment(p0, p0 + d * s0 / n, 0.3, False)
+                    self.layers["wall"].segment(p0 + d * (s0 + w) / n, p1, 0.3, False)
+                else:
+                    self.layers["wall"].segment(p0, p1, 0.3, False)
+            step = rng.uniform(5.0, 8.0)
+            c, s = math.cos(angle), math.sin(angle)
+            ax, ay = np.array([c, s]), np.array([-s, c])
+            rad = rng.uniform(0.2, 0.3)
+            na, nb = (int((rect.size[i] - 3.0) / step) for i in (0, 1))
+            for i in range(na):
+                for j in range(nb):
+                    la, lb = (i - (na - 1) / 2) * step, (j - (nb - 1) / 2) * step
+                    if abs(la) < 1e-6 and abs(lb) < 1e-6:
+                        continue  # keep the hall's path node free
+                    self.layers["obst"].disc(rect.centre + la * ax + lb * ay, rad)
 
     def pond(self) -> None:
         """At most one elliptical pond on open lawn."""
@@ -838,6 +905,57 @@ class _Campus:
             w = self._u(self.cfg.path_width)
             if self._clear(base[None], end[None], np.array([w / 2]))[0]:
                 self.segments.append((base, end, w))
+                self.spurs.append((base, end, w))
+
+    def alleys(self) -> None:
+        """Dead-end alleys: 2-4 m wide walled strips leading out from a building's apron, so
+        that walking in, the alley runs into the building wall."""
+        cfg, rng = self.cfg, self.rng
+        self.n_lawn_segments = len(self.segments)
+        if not self.entrances:
+            return
+        target, placed = self._count(cfg.alley_density), 0
+        for _ in range(20 * target):
+            if placed == target:
+                break
+            b = int(rng.integers(len(self.entrances)))
+            node, foot = self.entrances[b][int(rng.integers(len(self.entrances[b])))]
+            out = (node - foot) / np.linalg.norm(node - foot)
+            w = rng.uniform(2.0, 4.0)
+            length = rng.uniform(6.0, 16.0)
+            for shrink in (1.0, 0.6, 0.35):  # shorter variants of an alley that does not fit
+                end = node + out * length * shrink
+                strip = _Rect((node + end) / 2, (length * shrink, w), math.atan2(*out[::-1]))
+                if (
+                    self._clear(node[None], end[None], np.array([w / 2 + 0.3]))[0]
+                    and self._fits([strip], 0.5)
+                    and not self._near_paths(node, end, w / 2 + 0.3)
+                ):
+                    break
+            else:
+                continue
+            self._occupy([strip], 0.5)
+            placed += 1
+            rim = foot + out * self.blocks[b][1] / 2
+            self.segments.append((foot, end, w))
+            self.spurs.append((rim, end, w))
+            side = np.array([-out[1], out[0]]) * (w / 2 - 0.15)
+            for sgn in (-1.0, 1.0):
+                self.layers["wall"].segment(rim + sgn * side, end + sgn * side, 0.3, False)
+
+    def _near_paths(self, p: np.ndarray, q: np.ndarray, margin: float) -> bool:
+        """Whether segment p-q comes within ``margin`` [m] of the band of any lawn path."""
+        if not self.segments:
+            return False
+        n = int(np.linalg.norm(q - p) / 0.5) + 2
+        pts = p + np.linspace(0.0, 1.0, n)[:, None] * (q - p)  # (n, 2)
+        a = np.stack([s[0] for s in self.segments])  # (S, 2)
+        d = np.stack([s[1] for s in self.segments]) - a
+        hw = np.array([s[2] for s in self.segments]) / 2
+        t = ((pts[:, None, :] - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-12)
+        foot = a + t.clip(0.0, 1.0)[..., None] * d  # (n, S, 2)
+        gap = np.linalg.norm(pts[:, None, :] - foot, axis=-1) - hw
+        return bool((gap < margin).any())
 
     # ---- composition -------------------------------------------------------------------------
 
@@ -859,6 +977,125 @@ class _Campus:
         cls[self.layers["bush"].mask() & grass] = Cls.BUSH
         cls[self.layers["tree"].mask() & grass] = Cls.TREE
         return cls
+
+    def street_furniture(self, cls: np.ndarray) -> None:
+        """Paint near obstacles into ``cls`` (H, W), over sidewalk cells only: bollards, benches,
+        parked cars and bikes, fences across dead ends, construction barriers and the walls and
+        columns of halls and alleys (walls open where a lawn path crosses them)."""
+        cfg, rng = self.cfg, self.rng
+        obst = self.layers["obst"]
+        lawn = self.segments[: getattr(self, "n_lawn_segments", len(self.segments))]
+        plazas = self.plaza_rects
+
+        def frame(rect: _Rect):
+            c, s = math.cos(rect.angle), math.sin(rect.angle)
+            ax, ay = np.array([c, s]), np.array([-s, c])
+            return lambda la, lb: rect.centre + la * ax + lb * ay
+
+        for _ in range(self._count(cfg.bollard_row_density)):
+            step = rng.uniform(1.5, 2.0)
+            rad = rng.uniform(0.1, 0.15)
+            if plazas and rng.random() < 0.4:  # across one edge of a plaza
+                rect = plazas[int(rng.integers(len(plazas)))]
+                at = frame(rect)
+                i = int(rng.integers(2))
+                half = rect.size[i] / 2 - 0.5
+                edge = rng.choice([-1.0, 1.0]) * (rect.size[1 - i] / 2 - 0.5)
+                for t in np.arange(-half, half + 1e-9, step):
+                    obst.disc(at(t, edge) if i == 0 else at(edge, t), rad)
+            elif self.roads:  # along the road side of a roadside sidewalk
+                r = self.roads[int(rng.integers(len(self.roads)))]
+                side = int(rng.integers(2))
+                lo, hi = self._span(r)
+                u0 = rng.uniform(lo, hi)
+                v = (r.width / 2 + r.curb + r.verge[side] + 0.35) * (1.0 if side == 0 else -1.0)
+                for k in range(int(rng.integers(4, 11))):
+                    obst.disc(r.at(u0 + k * step, v), rad)
+
+        for _ in range(self._count(cfg.bench_density)):
+            if lawn and (not plazas or rng.random() < 0.65):  # beside a lawn path
+                a, b, w = lawn[int(rng.integers(len(lawn)))]
+                d = b - a
+                n = float(np.linalg.norm(d))
+                if n < 2.0:
+                    continue
+                nrm = np.array([-d[1], d[0]]) / n
+                off = rng.choice([-1.0, 1.0]) * (w / 2 - 0.25)
+                centre = a + rng.uniform(0.5, n - 0.5) * d / n + off * nrm
+                obst.polygon(rectangle_polygon(centre, (1.8, 0.5), math.atan2(d[1], d[0])))
+            elif plazas:
+                rect = plazas[int(rng.integers(len(plazas)))]
+                la, lb = (rng.uniform(-0.35, 0.35) * s for s in rect.size)
+                ang = rect.angle + int(rng.integers(2)) * math.pi / 2
+                obst.polygon(rectangle_polygon(frame(rect)(la, lb), (1.8, 0.5), ang))
+
+        for rect in plazas:
+            at = frame(rect)
+            edge = rng.choice([-1.0, 1.0])  # cars park along this edge, bikes along the other
+            if rng.random() < cfg.parking_prob:  # a row of cars parked across one long edge
+                n = min(int(rng.integers(1, 5)), int((rect.size[0] - 1.0) / 2.6))
+                lb = edge * (rect.size[1] / 2 - 2.55)
+                la0 = rng.uniform(
+                    -rect.size[0] / 2 + 1.5, rect.size[0] / 2 - 1.5 - 2.6 * max(n - 1, 0)
+                )
+                for k in range(n):
+                    poly = rectangle_polygon(at(la0 + 2.6 * k, lb), (1.8, 4.5), rect.angle)
+                    obst.polygon(poly)
+            if rng.random() < cfg.bike_rack_prob:  # bikes side by side in a rack
+                n = int(rng.integers(3, 9))
+                la = rng.uniform(-0.45, 0.45 - 0.8 * n / rect.size[0]) * rect.size[0]
+                lb = -edge * (rect.size[1] / 2 - 1.6)
+                for k in range(n):
+                    poly = rectangle_polygon(at(la + 0.8 * k, lb), (0.6, 1.8), rect.angle)
+                    obst.polygon(poly)
+
+        for a, b, w in self.spurs:  # a fence or wall across the end of a dead end, or partway
+            if rng.random() >= cfg.fence_prob:
+                continue
+            d = b - a
+            n = float(np.linalg.norm(d))
+            t = 1.0 if rng.random() < 0.5 else rng.uniform(0.5, 0.9)
+            p = a + d * max(t - 0.4 / n, 0.0)
+            nrm = np.array([-d[1], d[0]]) / n
+            obst.segment(
+                p - nrm * (w / 2 + 0.3), p + nrm * (w / 2 + 0.3), rng.uniform(0.1, 0.3), False
+            )
+
+        for _ in range(self._count(cfg.barrier_density)):
+            closed = False  # only a dead end may be closed off completely
+            if self.spurs and rng.random() < 0.25:
+                a, b, w = self.spurs[int(rng.integers(len(self.spurs)))]
+                closed = rng.random() < 0.5
+            elif lawn and rng.random() < 0.7:
+                a, b, w = lawn[int(rng.integers(len(lawn)))]
+            elif self.roads:
+                r = self.roads[int(rng.integers(len(self.roads)))]
+                side = int(rng.integers(2))
+                lo, hi = self._span(r)
+                u = rng.uniform(lo, hi)
+                v = (r.outer(side) - r.walk[side] / 2) * (1.0 if side == 0 else -1.0)
+                a, b, w = r.at(u - 1.0, v), r.at(u + 1.0, v), float(r.walk[side])
+            else:
+                continue
+            d = b - a
+            n = float(np.linalg.norm(d))
+            if n < 1.0:
+                continue
+            nrm = np.array([-d[1], d[0]]) / n
+            length = rng.uniform(2.0, 4.0)
+            side = rng.choice([-1.0, 1.0])
+            start = -side * (w / 2 + 0.3)  # from one edge of the walkway across it
+            reach = length if closed else min(length, w + 0.3 - rng.uniform(0.9, 1.5))
+            if reach <= 0.3:
+                continue
+            p = a + d * rng.uniform(0.2, 0.8)
+            obst.segment(p + nrm * start, p + nrm * (start + side * reach), 0.3, False)
+
+        door = self.layers["door"]
+        for a, b, w in lawn:
+            door.segment(a, b, w)
+        solid = obst.mask() | (self.layers["wall"].mask() & ~door.mask())
+        cls[solid & (cls == Cls.SIDEWALK)] = Cls.OBSTACLE
 
     def _vegetation(self, cls: np.ndarray) -> None:
         """Draw trees and bushes on their layers; ``cls`` (H, W) says where the lawn is."""
@@ -961,7 +1198,11 @@ def generate_campus(cfg: CampusConfig, seed: int) -> SemanticMap:
     campus.anchors()
     campus.buildings()
     campus.plazas()
+    campus.halls()
     campus.pond()
     campus.clearance()
     campus.paths()
-    return SemanticMap(campus.compose(), cfg.resolution, (0.0, 0.0), f"campus-{seed}")
+    campus.alleys()
+    cls = campus.compose()
+    campus.street_furniture(cls)
+    return SemanticMap(cls, cfg.resolution, (0.0, 0.0), f"campus-{seed}")

@@ -32,6 +32,7 @@ class SceneConfig:
 
     building_height: tuple[float, float] = (6.0, 20.0)
     bush_height: tuple[float, float] = (0.5, 1.3)
+    obstacle_height: tuple[float, float] = (0.5, 1.8)  # street furniture, fences, columns
     bush_roughness: float = 0.08  # per-cell std of the bush top [m]
     curb_height: float = 0.12
     canopy_bottom: tuple[float, float] = (2.0, 3.5)
@@ -53,10 +54,17 @@ class SceneConfig:
     refl_building: tuple[float, float] = (65.0, 8.0)
     refl_bark: tuple[float, float] = (35.0, 5.0)
     refl_foliage: tuple[float, float] = (40.0, 10.0)
+    refl_obstacle: tuple[float, float] = (60.0, 20.0)  # one value per obstacle
     refl_person: float = 45.0
 
     def __post_init__(self) -> None:
-        for name in ("building_height", "bush_height", "canopy_bottom", "canopy_top"):
+        for name in (
+            "building_height",
+            "bush_height",
+            "obstacle_height",
+            "canopy_bottom",
+            "canopy_top",
+        ):
             lo, hi = getattr(self, name)
             if not (0 < lo <= hi < 1000):
                 raise ConfigError(f"{name} must be a range 0 < lo <= hi [m], got {(lo, hi)}")
@@ -97,6 +105,7 @@ class SceneConfig:
             Cls.BUSH: self.refl_soil,
             Cls.CURB: self.refl_curb,
             Cls.WATER: self.refl_water,
+            Cls.OBSTACLE: self.refl_sidewalk,
         }
         return np.array([by_class[Cls(i)] for i in range(NUM_CLASSES)], dtype=np.float64)
 
@@ -203,7 +212,8 @@ def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -
     """Raise a semantic map into a 3D scene; the same (map, cfg, seed) gives the same scene.
 
     Buildings: one wall height per 8-connected BUILDING component. Bushes: one height per BUSH
-    component plus per-cell roughness. Trees: one tree per peak of the distance-to-edge of the
+    component plus per-cell roughness. Obstacles (street furniture, fences, columns): one height
+    and reflectivity per OBSTACLE component. Trees: one tree per peak of the distance-to-edge of the
     TREE cells (a disc gives one, at its centre), each with a trunk column and a dome-shaped
     crown reaching ``canopy_margin`` beyond its TREE cells. Curbs raise the ground.
     """
@@ -232,6 +242,14 @@ def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -
         h = height[lab[inside]] + rng.normal(0.0, cfg.bush_roughness, int(inside.sum()))
         solid_top[inside] = ground_z[inside] + np.maximum(h, 0.1)
         solid_refl[inside] = _refl(rng, *cfg.refl_foliage, int(inside.sum()))
+
+    lab, n = ndimage.label(c == Cls.OBSTACLE, structure=_EIGHT)
+    if n:
+        height = rng.uniform(*cfg.obstacle_height, n + 1)
+        refl = _refl(rng, *cfg.refl_obstacle, n + 1)
+        inside = lab > 0
+        solid_top[inside] = ground_z[inside] + height[lab[inside]]
+        solid_refl[inside] = refl[lab[inside]]
 
     canopy_bottom = np.zeros(shape, dtype=np.float32)
     canopy_top = np.zeros(shape, dtype=np.float32)

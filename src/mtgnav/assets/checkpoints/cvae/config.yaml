@@ -1,12 +1,14 @@
 variant: cvae
 data: data/default
-out: runs/final/cvae
+out: runs/final2/cvae
 init_from: null
 epochs: 100
 max_steps: 6000
 max_minutes: null
 batch_size: 32
 lr: 0.001
+lr_schedule: cosine
+lr_min: 1.0e-05
 weight_decay: 0.0001
 grad_clip: 10.0
 explode_threshold: 1000000.0
@@ -21,17 +23,11 @@ tensorboard: true
 model:
   latent: sample
   attention: false
-  k: 5
-  n_waypoints: 16
   step_clip: 1.0
+  step_head: tanh
+  decoder_input: constant
   encoder: range
-  n_scans: 3
-  n_velocities: 10
-  scan_period: 0.3333333333333333
-  velocity_period: 0.1
   front_sector_deg: 200.0
-  max_range: 100.0
-  mount_height: 0.6
   range_intensity: true
   range_columns: null
   range_convs:
@@ -111,6 +107,36 @@ loss:
   traversability: 0.0
   reconstruction_mode: nearest
   diversity_mode: none
+  assignment: nearest
   dlow_sigma: 100.0
   traversability_margin: 0.5
   traversability_samples: 4
+augment:
+  enabled: true
+  p_intensity_scale: 0.0
+  intensity_scale:
+  - 0.5
+  - 1.5
+  p_intensity_absent: 0.0
+  p_low_rings: 0.3
+  low_rings_max: 3
+  low_rings_sector_deg:
+  - 60.0
+  - 360.0
+  p_spurious: 0.2
+  spurious_range:
+  - 0.3
+  - 1.0
+  spurious_columns:
+  - 2
+  - 6
+  spurious_ring_share: 0.5
+  p_columns: 0.3
+  column_share: 0.03
+  p_odometry: 0.5
+  odometry_bias:
+  - 0.05
+  - 0.03
+  odometry_noise:
+  - 0.03
+  - 0.02
