@@ -5,6 +5,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("NUMBA_NUM_THREADS", "2")
 
 import numpy as np  # noqa: E402
+import pypcd4  # noqa: E402
 import pytest  # noqa: E402
 
 from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs  # noqa: E402
@@ -63,3 +64,15 @@ def frames():
         box_frame([], [-40.0, 0.0, 40.0], "open/0"),
         box_frame([WALL], [], "walled/0"),
     ]
+
+
+@pytest.fixture(scope="session")
+def wall_pcd(tmp_path_factory):
+    """A binary_compressed PCD file of the newest scan of a wall 6 m ahead (x y z only)."""
+    obs = box_observation([(6.0, 7.0, -4.0, 4.0, 2.0)])
+    scan = obs.ranges[-1]
+    xyz = (obs.geometry.directions()[scan > 0] * scan[scan > 0, None]).astype(np.float32)
+    path = tmp_path_factory.mktemp("pcd") / "wall.pcd"
+    pc = pypcd4.PointCloud.from_points(xyz, ("x", "y", "z"), (np.float32,) * 3)
+    pc.save(path, encoding=pypcd4.Encoding.BINARY_COMPRESSED)
+    return path

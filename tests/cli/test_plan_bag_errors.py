@@ -8,13 +8,11 @@ import subprocess
 import sys
 import tempfile
 
-import numpy as np
-import pypcd4
 import pytest
+from cli_output import error_line
 
 from mtgnav.bags import BagReader
 from mtgnav.cli import main
-from mtgnav.sensors.synthetic import box_observation
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
 from mtgnav.world.procedural import CampusConfig, generate_campus
@@ -31,24 +29,6 @@ VIEWPOINT 0 0 0 1 0 0 0
 POINTS {n}
 DATA ascii
 """
-
-
-def error_line(capsys) -> str:
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = [line for line in err.splitlines() if line.startswith("mtgnav: error: ")]
-    assert len(lines) == 1, err
-    return lines[0]
-
-
-@pytest.fixture(scope="module")
-def wall_pcd(tmp_path_factory):
-    obs = box_observation([(6.0, 7.0, -4.0, 4.0, 2.0)])
-    scan = obs.ranges[-1]
-    xyz = (obs.geometry.directions()[scan > 0] * scan[scan > 0, None]).astype(np.float32)
-    path = tmp_path_factory.mktemp("pcd") / "wall.pcd"
-    pypcd4.PointCloud.from_points(xyz, ("x", "y", "z"), (np.float32,) * 3).save(path)
-    return path
 
 
 @pytest.mark.parametrize(
@@ -94,11 +74,16 @@ def drive_bag(tmp_path_factory):
     return path
 
 
+def bag_plan_argv(bag, out) -> list[str]:
+    """``mtgnav bag plan`` of the recorded drive's lidar and odometry into ``out``."""
+    argv = ["bag", "plan", str(bag), "--cloud-topic", "/velodyne_points", "--odom-topic", "/odom"]
+    return argv + ["--generator", "straight", "--out", str(out)]
+
+
 @pytest.mark.parametrize("overwrite", [False, True])
 def test_bag_plan_refuses_to_write_over_its_input(drive_bag, capsys, overwrite):
     before = drive_bag.read_bytes()
-    argv = ["bag", "plan", str(drive_bag), "--cloud-topic", "/velodyne_points"]
-    argv += ["--odom-topic", "/odom", "--generator", "straight", "--out", str(drive_bag)]
+    argv = bag_plan_argv(drive_bag, drive_bag)
     assert main(argv + (["--overwrite"] if overwrite else [])) == 2
     line = error_line(capsys)
     assert "input bag" in line or "--overwrite" in line, line
@@ -115,9 +100,7 @@ def test_bag_plan_into_an_unwritable_folder_names_the_out_bag(
 
     monkeypatch.setattr(tempfile, "mkdtemp", refuse)
     out = tmp_path / "plans.bag"
-    argv = ["bag", "plan", str(drive_bag), "--cloud-topic", "/velodyne_points"]
-    argv += ["--odom-topic", "/odom", "--generator", "straight", "--out", str(out)]
-    assert main(argv) == 2
+    assert main(bag_plan_argv(drive_bag, out)) == 2
     line = error_line(capsys)
     assert f"{out}: " in line and ".tmp-" not in line, line
     assert not out.exists()

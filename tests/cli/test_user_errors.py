@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_output import error_line
 
 from mtgnav.cli import main
 from mtgnav.config import save_yaml
@@ -19,15 +20,6 @@ from mtgnav.models.config import tiny_sizes
 from mtgnav.training.config import config_for_variant
 from mtgnav.world import Cls, SemanticMap
 from mtgnav.world.io import save_semantic_map
-
-
-def error_line(capsys) -> str:
-    """The one error line of the last command (progress bars and info lines may precede it)."""
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = [line for line in err.splitlines() if line.startswith("mtgnav: error: ")]
-    assert len(lines) == 1, err
-    return lines[0]
 
 
 def mtgnav(argv: list) -> int:

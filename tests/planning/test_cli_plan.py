@@ -2,23 +2,9 @@
 
 import json
 
-import numpy as np
-import pypcd4
 import pytest
 
 from mtgnav import cli
-from mtgnav.sensors.synthetic import box_observation
-
-
-@pytest.fixture(scope="module")
-def wall_pcd(tmp_path_factory):
-    obs = box_observation([(6.0, 7.0, -4.0, 4.0, 2.0)])
-    scan = obs.ranges[-1]
-    xyz = (obs.geometry.directions()[scan > 0] * scan[scan > 0, None]).astype(np.float32)
-    path = tmp_path_factory.mktemp("pcd") / "wall.pcd"
-    pc = pypcd4.PointCloud.from_points(xyz, ("x", "y", "z"), (np.float32,) * 3)
-    pc.save(path, encoding=pypcd4.Encoding.BINARY_COMPRESSED)
-    return path
 
 
 def test_plan_writes_json_and_png(tmp_path, wall_pcd, capsys):

@@ -272,10 +272,11 @@ class GroundTruthPlanner:
         offset = np.array([r0, c0], dtype=np.float64)
         raw = to_robot_frame(cm.frame.from_grid(rc_paths + offset), pose).astype(np.float32)
         targets = to_robot_frame(cm.frame.cell_centre(cells + offset), pose).astype(np.float32)
-        if not c.view_rule:
+        keep = view_mask(raw, self.task, c.behind_slack, c.end_slack_deg) if c.view_rule else None
+        if keep is None or keep.all():
             selected = reduce_paths(raw, c.merge_threshold)
             return GroundTruth(raw[selected], raw, targets, selected)
-        keep = view_mask(raw, self.task, c.behind_slack, c.end_slack_deg)
+        # Some paths dropped: the covering set without the rule tells whether the frame changed.
         before = raw[reduce_paths(raw, c.merge_threshold)]
         raw, targets = raw[keep], targets[keep]
         selected = reduce_paths(raw, c.merge_threshold)

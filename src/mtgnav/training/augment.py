@@ -23,10 +23,11 @@ import numpy as np
 import torch
 
 from mtgnav.config import ConfigError
+from mtgnav.sensors.pointcloud import CloudConfig
 
-# The intensity a cloud without one is given (``sensors.pointcloud.CloudConfig.missing_intensity``
-# on the 0-255 scale), normalised as the dataset normalises intensity.
-MISSING_INTENSITY = 50 / 255.0
+# The intensity the planner gives a cloud without one, normalised as the dataset normalises
+# intensity (uint8 / 255).
+MISSING_INTENSITY = CloudConfig().missing_intensity / 255.0
 
 _PROBABILITIES = (
     "intensity_scale",

@@ -227,13 +227,15 @@ def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -
     solid_top = ground_z.copy()
     solid_refl = np.zeros(shape, dtype=np.float64)
 
-    lab, n = ndimage.label(c == Cls.BUILDING, structure=_EIGHT)
-    if n:
-        height = rng.uniform(*cfg.building_height, n + 1)
-        refl = _refl(rng, *cfg.refl_building, n + 1)
-        inside = lab > 0
-        solid_top[inside] = ground_z[inside] + height[lab[inside]]
-        solid_refl[inside] = refl[lab[inside]]
+    _raise_solids(
+        c == Cls.BUILDING,
+        cfg.building_height,
+        cfg.refl_building,
+        rng,
+        ground_z,
+        solid_top,
+        solid_refl,
+    )
 
     lab, n = ndimage.label(c == Cls.BUSH, structure=_EIGHT)
     if n:
@@ -243,13 +245,15 @@ def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -
         solid_top[inside] = ground_z[inside] + np.maximum(h, 0.1)
         solid_refl[inside] = _refl(rng, *cfg.refl_foliage, int(inside.sum()))
 
-    lab, n = ndimage.label(c == Cls.OBSTACLE, structure=_EIGHT)
-    if n:
-        height = rng.uniform(*cfg.obstacle_height, n + 1)
-        refl = _refl(rng, *cfg.refl_obstacle, n + 1)
-        inside = lab > 0
-        solid_top[inside] = ground_z[inside] + height[lab[inside]]
-        solid_refl[inside] = refl[lab[inside]]
+    _raise_solids(
+        c == Cls.OBSTACLE,
+        cfg.obstacle_height,
+        cfg.refl_obstacle,
+        rng,
+        ground_z,
+        solid_top,
+        solid_refl,
+    )
 
     canopy_bottom = np.zeros(shape, dtype=np.float32)
     canopy_top = np.zeros(shape, dtype=np.float32)
@@ -272,6 +276,18 @@ def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -
         block=cfg.block,
         person_refl=cfg.refl_person,
     )
+
+
+def _raise_solids(mask, height_range, refl_stats, rng, ground_z, solid_top, solid_refl) -> None:
+    """Raise each 8-connected component of ``mask`` (H, W) into a solid block in place: one
+    height from ``height_range`` and one reflectivity from ``refl_stats`` per component."""
+    lab, n = ndimage.label(mask, structure=_EIGHT)
+    if n:
+        height = rng.uniform(*height_range, n + 1)
+        refl = _refl(rng, *refl_stats, n + 1)
+        inside = lab > 0
+        solid_top[inside] = ground_z[inside] + height[lab[inside]]
+        solid_refl[inside] = refl[lab[inside]]
 
 
 def _find_trees(tree: np.ndarray, res: float, spacing: float) -> tuple[np.ndarray, np.ndarray]:
