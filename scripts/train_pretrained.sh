@@ -5,7 +5,7 @@
 # into src/mtgnav/assets/checkpoints/<variant>.
 #
 # The shipped weights were made by exactly this script on the 2-core development machine, the
-# four runs side by side with one thread each (README, "Training budget", gives the minutes).
+# four runs side by side with one thread each (docs/evaluation.md, "Training budget", gives the minutes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MTGNAV=${MTGNAV:-.venv/bin/mtgnav}

@@ -171,7 +171,7 @@ def _tree_paths(parent, cost, targets, origin, skip_start, length, n):
 def view_mask(paths: np.ndarray, task: TaskSpec, behind_slack: float, end_slack_deg: float):
     """(N,) bool: which robot-frame paths (N, T, 2) stay in the view the task generates for.
 
-    The rule (documented in the README, "Ground truth"): a path is kept when
+    The rule (documented in docs/data.md, "Ground truth"): a path is kept when
     1. no waypoint lies more than ``behind_slack`` behind the robot (x >= -slack): it does not
        start by turning around, and never crosses behind the robot's lateral axis;
     2. its last waypoint lies within fov/2 + ``end_slack_deg`` of straight ahead.

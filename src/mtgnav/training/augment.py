@@ -49,7 +49,7 @@ class AugmentConfig:
     # intensity absent (every return gets MISSING_INTENSITY, as the planner gives such clouds).
     # Off by default: the model tells grass from pavement by reflectivity, and with p 0.5 / 0.1
     # MTG's validation coverage after 1,500 steps fell from 0.583 to 0.512 and its
-    # non-traversable share rose from 0.101 to 0.175 (README, "Sensors as they are").
+    # non-traversable share rose from 0.101 to 0.175 (docs/data.md, "Sensors as they are").
     p_intensity_scale: float = 0.0
     intensity_scale: tuple[float, float] = (0.5, 1.5)
     p_intensity_absent: float = 0.0
