@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import logging
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -68,7 +70,7 @@ def cmd_data_stats(args: argparse.Namespace) -> int:
 
 
 def cmd_world_generate(args: argparse.Namespace) -> int:
-    from mtgnav._io import writable_file
+    from mtgnav._io import removed_on_error, writable_file
     from mtgnav.config import from_dict
     from mtgnav.figures import save_map_preview
     from mtgnav.world.io import save_semantic_map
@@ -77,9 +79,11 @@ def cmd_world_generate(args: argparse.Namespace) -> int:
     cfg = from_dict(CampusConfig, {"size_m": [args.size, args.size]}, where=f"--size {args.size:g}")
     writable_file(args.out)
     m = generate_campus(cfg, args.seed)
-    save_semantic_map(m, args.out)
     preview = args.out.with_suffix(".preview.png")
-    save_map_preview(m, preview)
+    names = [args.out.name, args.out.with_suffix(".png").name, preview.name]
+    with removed_on_error(args.out.parent, [glob.escape(n) for n in names]):
+        save_semantic_map(m, args.out)
+        save_map_preview(m, preview)
     print(f"wrote {args.out} ({m.shape[1]} x {m.shape[0]} cells at {m.resolution} m), {preview}")
     return 0
 
@@ -152,7 +156,8 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def _pair(text: str) -> tuple[float, float]:
-    """``"X,Y"`` -> (x, y) as floats (argparse type for --velocity and --goal)."""
+    """``"X,Y"`` -> (x, y) as floats (argparse type for --velocity and --goal); a negative
+    first number is read too (``--goal -10,0``, see ``_join_negative_values``)."""
     try:
         x, y = (float(v) for v in text.split(","))
     except ValueError:
@@ -164,7 +169,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from mtgnav.planning.plot import plan_command
 
     clouds = [c for group in args.cloud for c in group]
-    plan, paths = plan_command(clouds, args.out, args.generator, args.velocity, args.goal)
+    plan, paths = plan_command(
+        clouds, args.out, args.generator, args.velocity, args.goal, overwrite=args.overwrite
+    )
     clear = int((~plan.blocked).sum())
     print(f"{plan.generator}: {plan.status}, {clear} of {len(plan.blocked)} paths clear")
     for w in plan.warnings:
@@ -204,7 +211,7 @@ def cmd_navigate(args: argparse.Namespace) -> int:
         raise NavigationError("navigate needs --world SEED|MAP and one --planner (or: benchmark)")
     result = navigate_command(
         args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz, args.seed,
-        args.config, args.set,
+        args.config, args.set, overwrite=args.overwrite,
     )  # fmt: skip
     r = result["run"]
     print(
@@ -224,6 +231,7 @@ def cmd_navigate_benchmark(args: argparse.Namespace) -> int:
     result = benchmark_command(
         args.planner, args.out, args.data, args.worlds, args.pairs, args.quick, args.seed,
         args.workers, args.replan_hz, args.config, args.set, args.gif_planner, not args.no_gif,
+        overwrite=args.overwrite,
     )  # fmt: skip
     print(markdown_table(result["summary"]))
     print(f"wrote {args.out}/results.json, runs.csv, table.md")
@@ -478,10 +486,15 @@ def build_parser() -> argparse.ArgumentParser:
         type=_pair,
         default=(0.0, 0.0),
         metavar="V,W",
-        help="odometry held over the history: v [m/s], w [rad/s] (default 0,0)",
+        help="odometry held over the history: v [m/s], w [rad/s] (default 0,0; negative "
+        "numbers are fine: --velocity -0.5,0 or --velocity=-0.5,0)",
     )
     q.add_argument(
-        "--goal", type=_pair, default=None, metavar="X,Y", help="goal [m], robot frame (x, y)"
+        "--goal",
+        type=_pair,
+        default=None,
+        metavar="X,Y",
+        help="goal [m], robot frame (x, y); a goal behind: --goal -10,0 or --goal=-10,0",
     )
     q.add_argument(
         "--generator",
@@ -489,6 +502,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="shipped name, registered peer, checkpoint folder or .onnx file (default mtg)",
     )
     q.add_argument("--out", required=True, type=Path, help="output folder")
+    q.add_argument("--overwrite", action="store_true", help="replace an earlier plan in --out")
     q.set_defaults(func=cmd_plan)
 
     bag = sub.add_parser("bag", help="ROS bags (ROS 1, ROS 2 sqlite3/MCAP) without ROS")
@@ -520,7 +534,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_pair,
         default=None,
         metavar="X,Y",
-        help="goal in the robot frame [m] (default: straight ahead at the horizon)",
+        help="goal in the robot frame [m] (default: straight ahead at the horizon); negative "
+        "numbers are fine: --goal -10,0 or --goal=-10,0",
     )
     q.add_argument(
         "--format",
@@ -556,13 +571,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--start",
         type=_pose,
         metavar="X,Y,YAW",
-        help="start pose, map frame [m, m, rad] (with --goal; else a pair is drawn)",
+        help="start pose, map frame [m, m, rad] (with --goal; else a pair is drawn); negative "
+        "numbers are fine: --start -5,2,0 or --start=-5,2,0",
     )
-    nav.add_argument("--goal", type=_pair, metavar="X,Y", help="goal, map frame [m]")
+    nav.add_argument(
+        "--goal", type=_pair, metavar="X,Y", help="goal, map frame [m] (e.g. --goal -10,40)"
+    )
     nav.add_argument(
         "--seed", type=int, default=0, help="scene, pedestrians, noise (and the pair if drawn)"
     )
     nav.add_argument("--out", type=Path, help="output folder (run.json, run.gif, run.mcap)")
+    nav.add_argument(
+        "--overwrite", action="store_true", help="replace an earlier run's files in --out"
+    )
     _navigate_options(nav)
     nav.set_defaults(func=cmd_navigate)
     nsub = nav.add_subparsers(dest="navigate_command", metavar="SUBCOMMAND")
@@ -579,7 +600,10 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--worlds", type=int, help="or: this many fresh procedural campuses")
     q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 20)")
     q.add_argument(
-        "--quick", action="store_true", help="a small benchmark: one 80 m campus, 1-degree lidar"
+        "--quick",
+        action="store_true",
+        help="a small benchmark: one 80 m campus, 1-degree lidar (a learned planner's own lidar "
+        "when one is asked for)",
     )
     q.add_argument("--seed", type=int, default=None, help="benchmark seed (default 1)")
     q.add_argument("--workers", type=int, default=1, help="processes (pairs in parallel)")
@@ -588,6 +612,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("--no-gif", action="store_true", help="record no GIF or MCAP")
     q.add_argument("--out", required=True, type=Path, help="output folder")
+    q.add_argument(
+        "--overwrite", action="store_true", help="replace an earlier benchmark's files in --out"
+    )
     _navigate_options(q)
     q.set_defaults(func=cmd_navigate_benchmark)
 
@@ -635,11 +662,41 @@ def configure_logging(level: int = logging.INFO) -> None:
     logger.setLevel(level)
 
 
+_NUMBER_LIST = re.compile(r"-[0-9.]+(?:[eE][-+]?[0-9]+)?(?:,[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)+")
+
+
+def _value_options(parser: argparse.ArgumentParser) -> set[str]:
+    """The option strings, in ``parser`` and its subcommands, whose values are comma lists of
+    numbers (``_pair``, ``_pose``)."""
+    found = set()
+    for action in parser._actions:
+        if action.type in (_pair, _pose):
+            found.update(action.option_strings)
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                found |= _value_options(sub)
+    return found
+
+
+def _join_negative_values(argv: list[str], options: set[str]) -> list[str]:
+    """``--goal -10,0`` -> ``--goal=-10,0``: argparse takes a value that starts with ``-`` for
+    an option; a comma list of numbers after a comma-list option is its value."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1] in options and _NUMBER_LIST.fullmatch(arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command. A user error (``MtgnavError``, or an OSError such as a full disk or an
     unwritable path) prints one line ``mtgnav: error: ...`` and returns 2; anything else is a
     bug and keeps its traceback."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parser.parse_args(_join_negative_values(argv, _value_options(parser)))
     from mtgnav.errors import MtgnavError, user_message
 
     configure_logging()

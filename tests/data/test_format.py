@@ -82,7 +82,7 @@ def test_failed_write_leaves_no_partial_shard(tmp_path):
     rec.gt_paths = object()  # fails half-way through the write, after the scans
     with pytest.raises(AttributeError):
         write_shard(rec, path, "abc")
-    assert list((tmp_path / "worlds").iterdir()) == []
+    assert list(tmp_path.rglob("*")) in ([], [tmp_path / "worlds"])  # no shard, no temporary
 
 
 def test_verify_shard_names_missing_and_altered_files(tmp_path):

@@ -51,7 +51,8 @@ def test_a_picture_off_the_legend_warns_with_its_share(tmp_path, caplog):
     Image.fromarray(pixels).save(tmp_path / "photo.png")
     with caplog.at_level(logging.WARNING, logger="mtgnav"):
         load_map(tmp_path / "photo.png", resolution=0.1)
-    assert "60% of the pixels match no legend colour" in caplog.text
+    # the two grey rows beside the white could be an anti-aliased edge; the other four cannot
+    assert "40% of the pixels match no legend colour" in caplog.text
     caplog.clear()
     pixels[:6] = (255, 255, 255)
     Image.fromarray(pixels).save(tmp_path / "clean.png")

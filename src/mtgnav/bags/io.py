@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from mtgnav._io import unwritable
+from mtgnav._io import named_write, remove_stale_temporaries, unwritable
 from mtgnav.bags.errors import BagError
 from mtgnav.bags.messages import (
     CLOUD_TYPES,
@@ -328,6 +328,7 @@ class BagWriter:
 
     def __enter__(self) -> BagWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(self.path)
         try:
             self._tmpdir = Path(
                 tempfile.mkdtemp(prefix=f".tmp-{self.path.name}.", dir=self.path.parent)
@@ -344,7 +345,12 @@ class BagWriter:
 
             plugin = StoragePlugin.MCAP if self.format == "ros2-mcap" else StoragePlugin.SQLITE3
             self._writer = Writer(inner, version=8, storage_plugin=plugin)
-        self._writer.open()
+        try:
+            with named_write(self.path, self._tmpdir):
+                self._writer.open()
+        except BaseException:
+            shutil.rmtree(self._tmpdir, ignore_errors=True)
+            raise
         return self
 
     def write(self, topic: str, msgtype: str, msg: Any, stamp_ns: int) -> None:
@@ -365,20 +371,22 @@ class BagWriter:
             if self.format == "ros1"
             else ts.serialize_cdr(msg, msgtype)
         )
-        self._writer.write(conn, int(stamp_ns), data)
+        with named_write(self.path, self._tmpdir):  # a full disk: an OSError naming the bag
+            self._writer.write(conn, int(stamp_ns), data)
         self.counts[topic] += 1
 
     def __exit__(self, exc_type: object, *exc: object) -> None:
         assert self._tmpdir is not None
         try:
-            if self._writer is not None:
-                self._writer.close()
-            self._writer = None
-            if exc_type is None:
-                inner = self._tmpdir / self.path.name
-                if self.path.is_dir() and not self.path.is_symlink():
-                    # a folder cannot be replaced in one rename: move the old one aside first
-                    os.replace(self.path, self._tmpdir / ".old")
-                os.replace(inner, self.path)  # a file (ROS 1 bag) is replaced atomically
+            with named_write(self.path, self._tmpdir):
+                if self._writer is not None:
+                    self._writer.close()
+                self._writer = None
+                if exc_type is None:
+                    inner = self._tmpdir / self.path.name
+                    if self.path.is_dir() and not self.path.is_symlink():
+                        # a folder cannot be replaced in one rename: move the old one aside first
+                        os.replace(self.path, self._tmpdir / ".old")
+                    os.replace(inner, self.path)  # a file (ROS 1 bag) is replaced atomically
         finally:
             shutil.rmtree(self._tmpdir, ignore_errors=True)

@@ -246,8 +246,9 @@ def _load_spec_world(spec: WorldSpec, cfg: DatasetConfig):
     if spec.map_path is None:
         world = generate_campus(cfg.campus, spec.seed)
         return world, None
-    from mtgnav.world.io import load_map
+    from mtgnav.world.io import colour_warning_given, load_map
 
+    colour_warning_given(spec.map_path)  # the command warned when it loaded the map first
     world = crop_to_box(load_map(spec.map_path, **dict(spec.map_kwargs)), spec.context)
     return world, restrict_to_area(world, spec.area)
 

@@ -95,37 +95,43 @@ def write_shard(rec: WorldRecord, path: Path, settings_id: str) -> dict[str, Any
     q = np.clip(np.round(rec.scan_ranges / RANGE_UNIT), 0, np.iinfo(np.uint16).max)
     s, r, w = rec.scan_ranges.shape
     chunks = (1, r, w) if s else None  # a world without samples stores empty arrays
-    with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
-            f.attrs.update(format=FORMAT, version=VERSION, world=rec.name, seed=rec.seed)
-            g = f.create_group("map")
-            g.create_dataset("classes", data=rec.world.classes, **_gz(chunks=True))
-            g.attrs.update(resolution=rec.world.resolution, origin=np.array(rec.world.origin))
-            g = f.create_group("scans")
-            g.create_dataset("ranges", data=q.astype(np.uint16), **_gz(chunks=chunks))
-            g.create_dataset("intensity", data=rec.scan_intensity, **_gz(chunks=chunks))
-            g.create_dataset("stamp", data=rec.scan_stamp, track_times=False)
-            g.create_dataset("pose", data=rec.scan_pose, track_times=False)
-            g.attrs["range_unit"] = RANGE_UNIT
-            g = f.create_group("odom")
-            g.create_dataset("stamp", data=rec.odom_stamp, track_times=False)
-            g.create_dataset("vw", data=rec.odom.astype(np.float32), track_times=False)
-            g = f.create_group("samples")
-            g.create_dataset("scans", data=rec.sample_scans.astype(np.int32), track_times=False)
-            g.create_dataset("odom", data=rec.sample_odom.astype(np.int32), track_times=False)
-            g.create_dataset("pose", data=rec.sample_pose, track_times=False)
-            g.create_dataset("gt_offsets", data=rec.gt_offsets.astype(np.int64), track_times=False)
-            g.create_dataset("gt_paths", data=rec.gt_paths.astype(np.float32), track_times=False)
+    # HDF5 builds the file in memory (core driver, no backing store) and Python writes its
+    # bytes: a full disk is then one OSError naming the shard, not errors inside HDF5's C layer
+    # at flush and close (dozens of tracebacks, then a segmentation fault).
+    with h5py.File(f"{path.name}-in-memory", "w", driver="core", backing_store=False) as f:
+        f.attrs.update(format=FORMAT, version=VERSION, world=rec.name, seed=rec.seed)
+        g = f.create_group("map")
+        g.create_dataset("classes", data=rec.world.classes, **_gz(chunks=True))
+        g.attrs.update(resolution=rec.world.resolution, origin=np.array(rec.world.origin))
+        g = f.create_group("scans")
+        g.create_dataset("ranges", data=q.astype(np.uint16), **_gz(chunks=chunks))
+        g.create_dataset("intensity", data=rec.scan_intensity, **_gz(chunks=chunks))
+        g.create_dataset("stamp", data=rec.scan_stamp, track_times=False)
+        g.create_dataset("pose", data=rec.scan_pose, track_times=False)
+        g.attrs["range_unit"] = RANGE_UNIT
+        g = f.create_group("odom")
+        g.create_dataset("stamp", data=rec.odom_stamp, track_times=False)
+        g.create_dataset("vw", data=rec.odom.astype(np.float32), track_times=False)
+        g = f.create_group("samples")
+        g.create_dataset("scans", data=rec.sample_scans.astype(np.int32), track_times=False)
+        g.create_dataset("odom", data=rec.sample_odom.astype(np.int32), track_times=False)
+        g.create_dataset("pose", data=rec.sample_pose, track_times=False)
+        g.create_dataset("gt_offsets", data=rec.gt_offsets.astype(np.int64), track_times=False)
+        g.create_dataset("gt_paths", data=rec.gt_paths.astype(np.float32), track_times=False)
+        g.create_dataset(
+            "occlusion", data=rec.sample_occlusion.astype(np.float32), track_times=False
+        )
+        g.create_dataset("people", data=rec.sample_people.astype(np.int32), track_times=False)
+        if rec.sample_mount_height is not None:
             g.create_dataset(
-                "occlusion", data=rec.sample_occlusion.astype(np.float32), track_times=False
+                "mount_height",
+                data=rec.sample_mount_height.astype(np.float32),
+                track_times=False,
             )
-            g.create_dataset("people", data=rec.sample_people.astype(np.int32), track_times=False)
-            if rec.sample_mount_height is not None:
-                g.create_dataset(
-                    "mount_height",
-                    data=rec.sample_mount_height.astype(np.float32),
-                    track_times=False,
-                )
+        f.flush()
+        image = f.id.get_file_image()
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(image)
     entry = {
         "name": rec.name,
         "seed": rec.seed,

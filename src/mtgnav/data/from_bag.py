@@ -75,7 +75,10 @@ class FromBagConfig:
     # the scan period, as planning.HistoryConfig
     max_pose_gap: float = 0.5  # bracketing poses at most this far apart
     max_odom_gap: float = 0.5  # an odometry reading is at most this old
-    max_bad_share: float = 0.5  # more clouds that do not fit the sensor spec: an error
+    max_bad_share: float = 0.5  # more clouds that do not fit the sensor spec (or more
+    # odometry readings that are not finite): an error
+    max_off_map_share: float = 0.5  # more sampled poses off the map or off traversable
+    # ground: an error (the map of another place, or poses in another frame)
     cloud: CloudConfig = field(default_factory=CloudConfig)
 
     def __post_init__(self) -> None:
@@ -93,10 +96,10 @@ class FromBagConfig:
                 f"FromBagConfig.gap_seconds must lie in [0, block_seconds = "
                 f"{self.block_seconds}), got {self.gap_seconds}"
             )
-        if not 0 <= self.max_bad_share <= 1:
-            raise ConfigError(
-                f"FromBagConfig.max_bad_share must lie in [0, 1], got {self.max_bad_share}"
-            )
+        for name in ("max_bad_share", "max_off_map_share"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and 0 <= v <= 1):
+                raise ConfigError(f"FromBagConfig.{name} must lie in [0, 1], got {v!r}")
 
 
 def interpolate_poses(
@@ -225,6 +228,50 @@ def _pick_samples(
     return picked, counts
 
 
+def _finite_odometry(odom: Series, bag_path: Path, cfg: FromBagConfig) -> Series:
+    """``odom`` without its non-finite readings (NaN or inf twists: samples needing them are
+    left out as without odometry); BagError when more than ``max_bad_share`` of them are."""
+    ok = np.isfinite(odom.values).all(axis=1)
+    n_bad = int((~ok).sum())
+    if n_bad == 0:
+        return odom
+    if n_bad > cfg.max_bad_share * len(ok):
+        raise BagError(
+            f"{bag_path}: {n_bad} of {len(ok)} readings on --odom-topic {odom.topic!r} "
+            f"({n_bad / len(ok):.0%}) are not finite (NaN or inf twists); fix the recording "
+            "or choose another odometry topic"
+        )
+    log.warning("%s: %d non-finite odometry readings left out", bag_path, n_bad)
+    return Series(odom.stamp_ns[ok], odom.values[ok], odom.frame_id, odom.topic)
+
+
+def _check_poses_fit(
+    poses: np.ndarray,
+    world: SemanticMap,
+    profile: str,
+    cfg: FromBagConfig,
+    bag_path: Path,
+    map_path: Path,
+) -> None:
+    """Refuse a map that the sampled poses (N, 3) do not fit: more than ``max_off_map_share``
+    of them off the map or on ground ``profile`` cannot cross (another campus's map, or poses
+    in another frame) would leave a dataset of a few stray frames."""
+    if len(poses) == 0:
+        return
+    rc = world.frame.world_to_cell(poses[:, :2])
+    inside = world.frame.contains(rc)
+    trav = np.zeros(len(poses), bool)
+    trav[inside] = world.traversable(profile)[rc[inside, 0], rc[inside, 1]]
+    off, blocked = int((~inside).sum()), int((inside & ~trav).sum())
+    if off + blocked > cfg.max_off_map_share * len(poses):
+        raise DatasetError(
+            f"{bag_path}: the poses do not fit the map {map_path}: of {len(poses)} sampled "
+            f"poses {off / len(poses):.0%} fall off the map and {blocked / len(poses):.0%} on "
+            f"ground a {profile} robot cannot cross; is it the map of this place, and are "
+            "--pose-topic's poses in its frame?"
+        )
+
+
 def _nearest(sorted_ns: np.ndarray, t: int) -> int:
     """Index of the stamp nearest ``t`` in an ascending array (the earlier on a tie); -1 if
     empty."""
@@ -264,6 +311,12 @@ def dataset_from_bag(
     from mtgnav.world.io import load_map
 
     bag_path, map_path, out = Path(bag_path), Path(map_path), Path(out)
+    src, dst = bag_path.resolve(), out.resolve()
+    if src == dst or src.is_relative_to(dst) or dst.is_relative_to(src):
+        raise DatasetError(
+            f"--out {out}: is (or holds, or lies inside) the input bag {bag_path}; "
+            "write the dataset to another folder"
+        )
     dataset = dataset or DatasetConfig()
     cfg = cfg or FromBagConfig()
     if cfg.gap_seconds < (dataset.sensor.n_scans - 1) * dataset.sensor.scan_period:
@@ -281,12 +334,14 @@ def dataset_from_bag(
 
     with BagReader(bag_path) as bag:
         _check_topics(bag, cfg)
-        odom = bag.odometry(cfg.odom_topic, "--odom-topic")
+        odom = _finite_odometry(bag.odometry(cfg.odom_topic, "--odom-topic"), bag_path, cfg)
         poses = bag.poses(
             cfg.pose_topic, "--pose-topic", parent_frame=cfg.map_frame, child_frame=cfg.base_frame
         )
         cloud_ns, cloud_frames = _cloud_stamps(bag, cfg.cloud_topic)
         candidates, counts = _pick_samples(cloud_ns, odom, poses, dataset, cfg)
+        _check_poses_fit(np.array([c[3] for c in candidates]), world, task.profile, cfg,
+                         bag_path, map_path)  # fmt: skip
 
         planner = GroundTruthPlanner(world, task, dataset.groundtruth)
         samples: list[_Sample] = []

@@ -7,6 +7,7 @@ junctions, narrow sidewalks and occlusions, and writes ``report.md`` beside the 
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import platform
@@ -17,7 +18,7 @@ from typing import Any
 import numpy as np
 
 import mtgnav
-from mtgnav._io import atomic_write_text, writable_dir
+from mtgnav._io import atomic_write_text, removed_on_error, writable_dir
 from mtgnav.config import ConfigError
 from mtgnav.evaluation.harness import markdown_table, run_evaluation
 from mtgnav.figures import choose_frames, render_qualitative
@@ -172,40 +173,41 @@ def evaluate_dataset(
         rng = np.random.default_rng(seed)
         indices = sorted(rng.choice(n, max_frames, replace=False).tolist())
     writable_dir(out)
-    summary = run_evaluation(
-        gens,
-        lambda: ds.iter_frames(indices),
-        out,
-        progress=progress,
-        threads=threads,
-        total=len(indices),
-        task=task,
-        sensor=sensor,
-    )
+    # A failure half-way (a full disk) removes what this run wrote, so that the rerun is not
+    # refused as "earlier results".
+    with removed_on_error(out, (*OUTPUTS, "*.png")):
+        summary = run_evaluation(
+            gens,
+            lambda: ds.iter_frames(indices),
+            out,
+            progress=progress,
+            threads=threads,
+            total=len(indices),
+            task=task,
+            sensor=sensor,
+        )
 
-    import json
-
-    records = json.loads((out / "results.json").read_text())["frames"]
-    chosen = choose_frames(records, n=n_figure_frames)
-    ids = list(dict.fromkeys(fid for kind in chosen.values() for fid in kind))
-    by_id = {ds.sample_name(i): i for i in indices}
-    kind_of = {}
-    for kind, fids in chosen.items():
-        for fid in fids:
-            kind_of[fid] = kind_of.get(fid, "") + ("+" if fid in kind_of else "") + kind
-    ids = [f for f in ids if f in by_id]
-    frames = list(ds.iter_frames([by_id[f] for f in ids]))
-    kinds = [kind_of[f] for f in ids]
-    figures = render_qualitative(gens, frames, out, ds.task, kinds=kinds) if frames else []
-    settings = {
-        "data": str(data),
-        "dataset id": ds.manifest_id,
-        "split": split,
-        "frames": len(indices),
-        "frame sample seed": seed,
-        "timing": f"{threads or 'default'} torch thread(s), 3 untimed warm-up calls per method",
-        "generators": ", ".join(g.name for g in gens),
-        "figure frames": ", ".join(f"{k}: {v}" for k, v in chosen.items()),
-    }
-    write_report(out, summary, settings, figures)
+        records = json.loads((out / "results.json").read_text())["frames"]
+        chosen = choose_frames(records, n=n_figure_frames)
+        ids = list(dict.fromkeys(fid for kind in chosen.values() for fid in kind))
+        by_id = {ds.sample_name(i): i for i in indices}
+        kind_of = {}
+        for kind, fids in chosen.items():
+            for fid in fids:
+                kind_of[fid] = kind_of.get(fid, "") + ("+" if fid in kind_of else "") + kind
+        ids = [f for f in ids if f in by_id]
+        frames = list(ds.iter_frames([by_id[f] for f in ids]))
+        kinds = [kind_of[f] for f in ids]
+        figures = render_qualitative(gens, frames, out, ds.task, kinds=kinds) if frames else []
+        settings = {
+            "data": str(data),
+            "dataset id": ds.manifest_id,
+            "split": split,
+            "frames": len(indices),
+            "frame sample seed": seed,
+            "timing": f"{threads or 'default'} torch thread(s), 3 untimed warm-up calls per method",
+            "generators": ", ".join(g.name for g in gens),
+            "figure frames": ", ".join(f"{k}: {v}" for k, v in chosen.items()),
+        }
+        write_report(out, summary, settings, figures)
     return summary

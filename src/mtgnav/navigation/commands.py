@@ -8,6 +8,7 @@ representative success (median SPL) and one failure (of the most frequent kind) 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
@@ -16,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from mtgnav._io import atomic_write_json, writable_dir
+from mtgnav._io import atomic_write_json, claim_outputs, removed_on_error, writable_dir
 from mtgnav.config import apply_overrides, from_dict, load_yaml, to_dict
 from mtgnav.navigation.benchmark import (
     QUICK_PLANNERS,
@@ -49,6 +50,12 @@ def _config(cls, path: str | os.PathLike | None, sets: list[str] | None, base=No
     return from_dict(cls, apply_overrides(to_dict(cfg), sets or []), where=cls.__name__)
 
 
+# What each command writes into its --out folder: an earlier run's files, which are refused
+# unless --overwrite (which removes them first).
+NAVIGATE_OUTPUTS = ("run.json", "run.gif", "run.mcap")
+BENCHMARK_OUTPUTS = ("results.json", "runs.csv", "table.md", "*.gif", "*.mcap")
+
+
 def navigate_command(
     world: str,
     planner: str,
@@ -61,16 +68,28 @@ def navigate_command(
     sets: list[str] | None = None,
     progress: bool = True,
     settings: WorldSettings | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """One run in a world raised with ``settings`` (default ``WorldSettings()``); without
     ``start`` and ``goal`` a reachable pair 50-150 m apart is drawn from ``seed`` (which also
-    seeds the scene, the pedestrians and the noise). Returns what ``run.json`` holds."""
+    seeds the scene, the pedestrians and the noise). Returns what ``run.json`` holds.
+
+    Earlier outputs in ``out`` are refused unless ``overwrite`` (which removes them first); a
+    failed write (a full disk) leaves none of the three files."""
     if (start is None) != (goal is None):
         raise NavigationError("give both --start and --goal, or neither (a pair is then drawn)")
     cfg = _config(NavConfig, config, sets)
     if replan_hz is not None:
         cfg = from_dict(NavConfig, to_dict(cfg) | {"replan_hz": replan_hz}, where="--replan-hz")
-    out_dir = writable_dir(out) if out is not None else None
+    if start is not None and math.dist(start[:2], goal) <= cfg.goal_radius:
+        raise NavigationError(
+            f"--goal {goal[0]:g},{goal[1]:g} is within the goal radius ({cfg.goal_radius:g} m) "
+            f"of --start {start[0]:g},{start[1]:g}: the run would end before it starts; "
+            "choose a goal farther away"
+        )
+    out_dir = None
+    if out is not None:
+        out_dir = writable_dir(claim_outputs(out, NAVIGATE_OUTPUTS, overwrite))
     settings = settings or WorldSettings()
     nav_world = NavWorld.build(load_world_map(world, settings), settings, seed)
     if start is None:
@@ -92,9 +111,10 @@ def navigate_command(
         "config": to_dict(cfg),
     }
     if out_dir is not None:
-        atomic_write_json(out_dir / "run.json", _finite(result))
-        render_gif(run, nav_world, pair.goal, out_dir / "run.gif", title=planner)
-        write_mcap(run, nav_world, pair.goal, out_dir / "run.mcap")
+        with removed_on_error(out_dir, NAVIGATE_OUTPUTS):
+            render_gif(run, nav_world, pair.goal, out_dir / "run.gif", title=planner)
+            write_mcap(run, nav_world, pair.goal, out_dir / "run.mcap")
+            atomic_write_json(out_dir / "run.json", _finite(result))
     return result
 
 
@@ -120,8 +140,13 @@ def benchmark_command(
     gif_planner: str | None = None,
     gifs: bool = True,
     progress: bool = True,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
-    """The benchmark of ``navigation.benchmark`` with the CLI's choices; see the module doc."""
+    """The benchmark of ``navigation.benchmark`` with the CLI's choices; see the module doc.
+
+    Earlier outputs in ``out`` are refused unless ``overwrite`` (which removes them first); a
+    failed write (a full disk) leaves none of them. ``quick`` with a learned planner drives
+    with that planner's lidar (the quick 1-degree lidar fits no shipped model)."""
     if (data is None) == (worlds is None) and not quick:
         raise NavigationError("give one of --data DIR (its test worlds) or --worlds N")
     if data is not None and quick:
@@ -147,15 +172,33 @@ def benchmark_command(
         from mtgnav.navigation.benchmark import DEFAULT_PLANNERS
 
         planners = DEFAULT_PLANNERS
-    out = writable_dir(out)
-    result = run_benchmark(planners, sources, cfg, out, workers=workers, progress=progress)
-    if gifs:
-        who = gif_planner or ("mtg" if "mtg" in planners else planners[0])
-        if who not in planners:
-            raise NavigationError(f"--gif-planner {who!r} is not among the planners {planners}")
-        result["recordings"] = record_examples(result, who, sources, cfg, out)
-        atomic_write_json(out / "results.json", _finite(result))
+    who = gif_planner or ("mtg" if "mtg" in planners else planners[0])
+    if gifs and who not in planners:
+        raise NavigationError(f"--gif-planner {who!r} is not among the planners {planners}")
+    if quick:
+        cfg = _quick_sensor(cfg, planners)
+    out = writable_dir(claim_outputs(out, BENCHMARK_OUTPUTS, overwrite))
+    with removed_on_error(out, BENCHMARK_OUTPUTS):
+        result = run_benchmark(planners, sources, cfg, out, workers=workers, progress=progress)
+        if gifs:
+            result["recordings"] = record_examples(result, who, sources, cfg, out)
+            atomic_write_json(out / "results.json", _finite(result))
     return result
+
+
+def _quick_sensor(cfg: BenchmarkConfig, planners: list[str]) -> BenchmarkConfig:
+    """``cfg`` with the lidar of the first learned planner among ``planners`` (a model reads
+    only the beam layout it was trained on), or unchanged when all are classical."""
+    from mtgnav.planning import Planner
+
+    for name in planners:
+        if name in ("oracle", "straight"):
+            continue
+        planner = Planner(name)
+        if getattr(planner.generator, "geometry", None) is not None:
+            settings = dataclasses.replace(cfg.settings, sensor=planner.sensor)
+            return dataclasses.replace(cfg, settings=settings)
+    return cfg
 
 
 def pick_examples(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:

@@ -247,6 +247,8 @@ def load_world_map(spec: str, settings: WorldSettings) -> SemanticMap:
     except ValueError:
         seed = None
     if seed is not None:
+        if seed < 0:
+            raise NavigationError(f"--world {spec}: a campus seed is a non-negative integer")
         m = generate_campus(settings.campus, seed)
         m.name = f"campus-seed{seed}"
         return m

@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from mtgnav._io import atomic_path, atomic_write_json
+from mtgnav._io import atomic_path, atomic_write_json, claim_outputs, removed_on_error, writable_dir
 from mtgnav.planning.planner import Plan, Planner
 from mtgnav.planning.safety import SafetyConfig, truncate_paths, visible_obstacles
 from mtgnav.sensors.scan import Observation
@@ -88,25 +88,36 @@ def plan_figure(
     return fig
 
 
+# What ``plan_command`` writes into its folder: the earlier run's files ``--overwrite`` removes.
+PLAN_OUTPUTS = ("plan.json", "plan.png")
+
+
 def plan_command(
     clouds: list[str | os.PathLike],
     out_dir: str | os.PathLike,
     generator: str = "mtg",
     velocity: tuple[float, float] = (0.0, 0.0),
     goal: tuple[float, float] | None = None,
+    overwrite: bool = False,
 ) -> tuple[Plan, dict[str, Path]]:
     """``mtgnav plan``: plan from 1 .. n_scans PCD files (oldest first) with a generator name,
     checkpoint folder or ``.onnx`` file; writes ``plan.json`` and ``plan.png`` into ``out_dir``.
+
+    Earlier outputs in ``out_dir`` are refused unless ``overwrite`` (which removes them first);
+    a failed write (a full disk) leaves neither file.
     """
     from mtgnav.planning.history import sensed_from_clouds
+
+    out = claim_outputs(out_dir, PLAN_OUTPUTS, overwrite)
 
     backend = "onnx" if str(generator).endswith(".onnx") else "torch"
     planner = Planner(generator, backend=backend)
     sensed = sensed_from_clouds(list(clouds), planner.sensor, velocity, planner.config.cloud)
     plan = planner.plan(sensed, goal)
-    out = Path(out_dir)
     paths = {"json": out / "plan.json", "png": out / "plan.png"}
     record = plan.to_json() | {"clouds": [os.fspath(c) for c in clouds], "velocity": list(velocity)}
-    atomic_write_json(paths["json"], record)
-    plan_figure(plan, sensed.observation, planner.sensor, planner.config.safety, paths["png"])
+    writable_dir(out)
+    with removed_on_error(out, PLAN_OUTPUTS):
+        atomic_write_json(paths["json"], record)
+        plan_figure(plan, sensed.observation, planner.sensor, planner.config.safety, paths["png"])
     return plan, paths

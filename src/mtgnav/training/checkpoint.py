@@ -39,7 +39,7 @@ from torch import nn
 from torch.nn.parallel import DistributedDataParallel
 
 import mtgnav
-from mtgnav._io import sha256_file
+from mtgnav._io import named_write, remove_stale_temporaries, sha256_file, unwritable
 from mtgnav.config import ConfigError, from_dict, to_dict
 from mtgnav.models.checkpoint import (
     CONFIG,
@@ -173,49 +173,83 @@ def save_checkpoint(
     if isinstance(model, DistributedDataParallel):
         model = model.module
     path.parent.mkdir(parents=True, exist_ok=True)
-    for stale in path.parent.glob(f".tmp-{path.name}-*"):
-        shutil.rmtree(stale, ignore_errors=True)
+    remove_stale_temporaries(path)
     weights = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
-    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{path.name}-", dir=path.parent))
     try:
-        files = [WEIGHTS, CONFIG]
-        save_file(weights, tmp / WEIGHTS)
-        (tmp / CONFIG).write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
-        if optimizer is not None:
-            names = [n for n, _ in model.named_parameters()]
-            tensors, meta = _flatten_optimizer(optimizer, names)
-            save_file(tensors, tmp / OPTIMIZER)
-            _write_json(tmp / OPTIMIZER_META, meta)
-            files += [OPTIMIZER, OPTIMIZER_META]
-        if state_tensors is not None:
-            rng = {k: v.detach().cpu().contiguous() for k, v in state_tensors.items()}
-            save_file(rng, tmp / STATE)
-            files.append(STATE)
-        record = {}
-        for name in files:
-            _fsync(tmp / name)
-            record[name] = {"bytes": (tmp / name).stat().st_size, "sha256": sha256_file(tmp / name)}
-        meta = {
-            "format": FORMAT,
-            "format_version": FORMAT_VERSION,
-            "mtgnav_version": mtgnav.__version__,
-            "config": to_dict(cfg),
-            "dataset": dataset.to_json(),
-            "step": int(step),
-            "epoch": int(epoch),
-            "metrics": {k: float(v) for k, v in (metrics or {}).items()},
-            "model_signature": model_signature(weights),
-            "num_parameters": int(sum(p.numel() for p in model.parameters())),
-            "state": dict(state or {}),
-            "files": record,
-        }
-        _write_json(tmp / META, meta)
-        _fsync(tmp / META)
-        _commit_dir(tmp, path)
+        tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{path.name}-", dir=path.parent))
+    except OSError as e:
+        raise unwritable(path, e) from e
+    try:
+        with named_write(path, tmp):  # a full disk: one OSError naming the checkpoint
+            _write_checkpoint_files(
+                tmp,
+                path,
+                model,
+                weights,
+                cfg,
+                dataset,
+                step,
+                epoch,
+                metrics,
+                optimizer,
+                state,
+                state_tensors,
+            )
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     return path
+
+
+def _write_checkpoint_files(
+    tmp: Path,
+    path: Path,
+    model: nn.Module,
+    weights: dict[str, torch.Tensor],
+    cfg: TrainConfig,
+    dataset: DatasetInfo,
+    step: int,
+    epoch: int,
+    metrics: Mapping[str, float] | None,
+    optimizer: torch.optim.Optimizer | None,
+    state: Mapping[str, Any] | None,
+    state_tensors: Mapping[str, torch.Tensor] | None,
+) -> None:
+    """Fill the temporary folder ``tmp`` with the checkpoint's files, then commit it to ``path``."""
+    files = [WEIGHTS, CONFIG]
+    save_file(weights, tmp / WEIGHTS)
+    (tmp / CONFIG).write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    if optimizer is not None:
+        names = [n for n, _ in model.named_parameters()]
+        tensors, meta = _flatten_optimizer(optimizer, names)
+        save_file(tensors, tmp / OPTIMIZER)
+        _write_json(tmp / OPTIMIZER_META, meta)
+        files += [OPTIMIZER, OPTIMIZER_META]
+    if state_tensors is not None:
+        rng = {k: v.detach().cpu().contiguous() for k, v in state_tensors.items()}
+        save_file(rng, tmp / STATE)
+        files.append(STATE)
+    record = {}
+    for name in files:
+        _fsync(tmp / name)
+        record[name] = {"bytes": (tmp / name).stat().st_size, "sha256": sha256_file(tmp / name)}
+    meta = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "mtgnav_version": mtgnav.__version__,
+        "config": to_dict(cfg),
+        "dataset": dataset.to_json(),
+        "step": int(step),
+        "epoch": int(epoch),
+        "metrics": {k: float(v) for k, v in (metrics or {}).items()},
+        "model_signature": model_signature(weights),
+        "num_parameters": int(sum(p.numel() for p in model.parameters())),
+        "state": dict(state or {}),
+        "files": record,
+    }
+    _write_json(tmp / META, meta)
+    _fsync(tmp / META)
+    _commit_dir(tmp, path)
 
 
 def _train_meta(meta: ModelMeta) -> CheckpointMeta:

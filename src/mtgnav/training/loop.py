@@ -37,7 +37,7 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from tqdm import tqdm
 
-from mtgnav._io import atomic_write_text
+from mtgnav._io import atomic_write_text, named_write
 from mtgnav.config import ConfigError, load_yaml, save_yaml, to_dict
 from mtgnav.data.dataset import collate
 from mtgnav.errors import MtgnavError
@@ -299,9 +299,9 @@ class _Log:
                 + [f"val/{k}" for k in keys]
                 + ["val/coverage", "val/nontraversable"]
             )
-            with open(self.path, "w", newline="") as f:
+            with named_write(self.path), open(self.path, "w", newline="") as f:
                 csv.DictWriter(f, self.columns, lineterminator="\n").writeheader()
-        with open(self.path, "a", newline="") as f:
+        with named_write(self.path), open(self.path, "a", newline="") as f:
             writer = csv.DictWriter(f, self.columns, extrasaction="ignore", lineterminator="\n")
             writer.writerow({k: f"{v:.6g}" if isinstance(v, float) else v for k, v in row.items()})
         if self.tb is not None:

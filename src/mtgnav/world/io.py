@@ -18,6 +18,7 @@ every writer replaces its files atomically and writes the image before the YAML 
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
@@ -76,10 +77,13 @@ GND_LEGEND: Mapping[tuple[int, int, int], Cls] = MappingProxyType(
 # edges are blends: two-colour blends lie at distance 0 and blends of three default-legend colours
 # within 82, while cyan / magenta-like colours (another legend) lie up to 180 away.
 GND_TOLERANCE = 90.0
-# A pixel within this RGB distance of a legend colour is that colour; if more than
-# GND_WARN_SHARE of the pixels are not (anti-aliased edges are a few percent), loading warns.
+# A pixel within this RGB distance of a legend colour, or of a blend of two (an anti-aliased
+# edge), is matched; if more than GND_WARN_SHARE of the pixels are not, loading warns (once per
+# map and process).
 GND_EXACT = 12.0
 GND_WARN_SHARE = 0.05
+# Anti-aliased edges are this many pixels wide at most (counted from an exact legend colour).
+_EDGE_REACH = 2
 GND_FORMAT = "mtgnav-colour-map"
 # Classes the GND legend lacks are saved as a class that every robot profile treats the same way.
 _GND_FOLD = {
@@ -357,6 +361,60 @@ def _classify_colours(
     return cls, dist2
 
 
+def _unmatched_share(
+    uniq_rgb: np.ndarray,
+    uniq_d2: np.ndarray,
+    inverse: np.ndarray,
+    opaque: np.ndarray,
+    colours: np.ndarray,
+) -> float:
+    """Share of the opaque pixels (H, W) that match no legend colour and are no anti-aliased
+    edge: an edge pixel is a blend of two legend colours (squared distance ``uniq_d2`` (U,) to
+    the nearest blend) within ``_EDGE_REACH`` pixels of a pixel of an exact legend colour. A
+    region of blend colour (grey between black and white) is unmatched away from its rim."""
+    from scipy.ndimage import binary_dilation
+
+    to_legend = np.concatenate(  # (U,) squared distance to the nearest legend colour
+        [
+            ((uniq_rgb[i : i + _COLOUR_CHUNK, None] - colours[None]) ** 2).sum(-1).min(1)
+            for i in range(0, len(uniq_rgb), _COLOUR_CHUNK)
+        ]
+    )
+    exact = np.zeros(opaque.shape, dtype=bool)
+    exact[opaque] = (to_legend <= GND_EXACT**2)[inverse]
+    blend = np.zeros(opaque.shape, dtype=bool)
+    blend[opaque] = (uniq_d2 <= GND_EXACT**2)[inverse]
+    near_exact = binary_dilation(exact, np.ones((3, 3), bool), iterations=_EDGE_REACH)
+    unmatched = opaque & ~exact & ~(blend & near_exact)
+    return float(unmatched.sum()) / float(opaque.sum())
+
+
+# Colour maps whose unmatched-colour warning this process gave (or was told a parent process
+# gave): (resolved path, mtime [ns], size), so that a command warns once per map it loads.
+_WARNED: set[tuple[str, int, int]] = set()
+
+
+def _map_key(path: Path) -> tuple[str, int, int]:
+    st = path.stat()
+    return (str(path.resolve()), st.st_mtime_ns, st.st_size)
+
+
+def _first_warning(path: Path) -> bool:
+    """True the first time this process warns about colour map ``path`` (as it is now)."""
+    key = _map_key(path)
+    if key in _WARNED:
+        return False
+    _WARNED.add(key)
+    return True
+
+
+def colour_warning_given(path: PathLike) -> None:
+    """Record that the colour-map warnings of ``path`` were given already (by the command
+    that started this worker process), so that loading it again here stays quiet."""
+    with contextlib.suppress(OSError):
+        _WARNED.add(_map_key(Path(path)))
+
+
 def load_gnd_map(
     png_path: PathLike,
     resolution: float,
@@ -406,26 +464,16 @@ def load_gnd_map(
         )
     classes = np.full(key.shape, int(Cls.UNKNOWN), dtype=np.uint8)
     classes[opaque] = uniq_cls[inverse]
-    n_opaque = int(opaque.sum())
-    if n_opaque:
-        to_legend = np.concatenate(  # (U,) squared distance to the nearest legend colour
-            [
-                ((uniq_rgb[i : i + _COLOUR_CHUNK, None] - colours[None]) ** 2).sum(-1).min(1)
-                for i in range(0, len(uniq_rgb), _COLOUR_CHUNK)
-            ]
+    share = _unmatched_share(uniq_rgb, uniq_d2, inverse, opaque, colours) if opaque.any() else 0.0
+    if share > GND_WARN_SHARE and _first_warning(path):
+        log.warning(
+            "%s: %.0f%% of the pixels match no legend colour nor a blend of two (anti-aliased "
+            "edges) and were classified as the nearest blend; is the legend right for this "
+            "image? (legend colours: %s)",
+            path,
+            100 * share,
+            ", ".join(str(tuple(int(v) for v in c)) for c in colours),
         )
-        inexact = to_legend > GND_EXACT**2  # blends and off-legend colours
-        counts = np.bincount(inverse, minlength=len(uniq))
-        share = float(counts[inexact].sum()) / n_opaque
-        if share > GND_WARN_SHARE:
-            log.warning(
-                "%s: %.0f%% of the pixels match no legend colour (only anti-aliased edges "
-                "should) and were classified as blends of the nearest; is the legend right "
-                "for this image? (legend colours: %s)",
-                path,
-                100 * share,
-                ", ".join(str(tuple(int(v) for v in c)) for c in colours),
-            )
     return _make_map(classes, res, org, path.stem, path, require_profile)
 
 
