@@ -238,6 +238,20 @@ def cmd_navigate_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def _odom_topic(args: argparse.Namespace) -> str | None:
+    """``--odom-topic``, checked against ``--odom-source``."""
+    from mtgnav.bags import BagError
+
+    if args.odom_source == "lidar" and args.odom_topic is not None:
+        raise BagError("--odom-topic and --odom-source lidar exclude each other; give one")
+    if args.odom_source == "topic" and args.odom_topic is None:
+        raise BagError(
+            "--odom-topic is required (a bag without odometry: --odom-source lidar estimates "
+            "the velocities from the clouds)"
+        )
+    return args.odom_topic
+
+
 def cmd_bag_info(args: argparse.Namespace) -> int:
     from mtgnav.bags import BagReader
 
@@ -253,7 +267,8 @@ def cmd_bag_plan(args: argparse.Namespace) -> int:
 
     cfg = ReplayConfig(
         cloud_topic=args.cloud_topic,
-        odom_topic=args.odom_topic,
+        odom_topic=_odom_topic(args),
+        odom_source=args.odom_source,
         path_topic=args.path_topic,
         markers_topic=args.markers_topic,
         copy_clouds=not args.no_clouds,
@@ -272,7 +287,8 @@ def cmd_data_from_bag(args: argparse.Namespace) -> int:
 
     cfg = FromBagConfig(
         cloud_topic=args.cloud_topic,
-        odom_topic=args.odom_topic,
+        odom_topic=_odom_topic(args),
+        odom_source=args.odom_source,
         pose_topic=args.pose_topic,
         map_frame=args.map_frame or None,
         base_frame=args.base_frame,
@@ -367,7 +383,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("bag", type=Path, help="ROS 1 .bag file or ROS 2 bag folder (or .mcap/.db3)")
     q.add_argument("--cloud-topic", required=True, help="sensor_msgs/PointCloud2 topic")
-    q.add_argument("--odom-topic", required=True, help="nav_msgs/Odometry or TwistStamped topic")
+    q.add_argument(
+        "--odom-topic",
+        default=None,
+        help="nav_msgs/Odometry or TwistStamped topic (not with --odom-source lidar)",
+    )
+    q.add_argument(
+        "--odom-source",
+        choices=["topic", "lidar"],
+        default="topic",
+        help="where the velocities come from: --odom-topic (default), or 'lidar': estimated "
+        "from the clouds (scan-to-scan registration) for a bag without odometry, flagged as "
+        "estimated in the outputs",
+    )
     q.add_argument(
         "--pose-topic",
         required=True,
@@ -520,7 +548,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("bag", type=Path, help="ROS 1 .bag file or ROS 2 bag folder (or .mcap/.db3)")
     q.add_argument("--cloud-topic", required=True, help="sensor_msgs/PointCloud2 topic")
-    q.add_argument("--odom-topic", required=True, help="nav_msgs/Odometry or TwistStamped topic")
+    q.add_argument(
+        "--odom-topic",
+        default=None,
+        help="nav_msgs/Odometry or TwistStamped topic (not with --odom-source lidar)",
+    )
+    q.add_argument(
+        "--odom-source",
+        choices=["topic", "lidar"],
+        default="topic",
+        help="where the velocities come from: --odom-topic (default), or 'lidar': estimated "
+        "from the clouds (scan-to-scan registration) for a bag without odometry, flagged as "
+        "estimated in the outputs",
+    )
     q.add_argument(
         "--out", required=True, type=Path, help="bag to write (x.bag: ROS 1; else ROS 2 folder)"
     )

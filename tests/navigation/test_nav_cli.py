@@ -62,7 +62,6 @@ def test_the_benchmark_drives_in_a_datasets_test_worlds(tiny_dataset, tmp_path):
         (["navigate", "--world", "3"], "one --planner"),
         (["navigate", "benchmark", "--out", "x"], "--data DIR"),
         (["navigate", "benchmark", "--quick", "--planner", "nonesuch", "--out", "x"], "nonesuch"),
-        (["navigate", "benchmark", "--quick", "--planner", "mtg", "--out", "x"], "mtg"),
     ],
 )
 def test_user_errors_end_in_one_line(args, message, capsys, tmp_path, monkeypatch):

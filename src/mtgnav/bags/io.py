@@ -33,6 +33,7 @@ from mtgnav.bags.messages import (
     stamp_ns_of,
     velocity_of,
 )
+from mtgnav.sensors.odometry import lidar_velocities
 
 BAG_FORMATS = ("ros1", "ros2-sqlite3", "ros2-mcap")
 TF_TYPE = "tf2_msgs/msg/TFMessage"
@@ -212,6 +213,39 @@ class BagReader:
         except BagError as e:
             raise BagError(f"{self.path}: {topic!r} at {stamp * 1e-9:.6f} s: {e}") from e
         return Cloud(stamp, str(msg.header.frame_id), points)
+
+    def require_odometry(self, topic: str | None) -> str:
+        """The message type of odometry topic ``topic`` (``--odom-topic``); BagError listing
+        the bag's odometry topics, and naming ``--odom-source lidar``, when it is missing."""
+        if topic is None or topic not in self.topics:
+            have = [t.name for t in self.topics.values() if t.msgtype in ODOMETRY_TYPES]
+            given = f"--odom-topic {topic!r} is not in the bag" if topic else "no --odom-topic"
+            raise BagError(
+                f"{self.path}: {given}; its odometry topics: {', '.join(have) or 'none'} (for a "
+                "bag without odometry, --odom-source lidar estimates it from the clouds)"
+            )
+        return self.require(topic, ODOMETRY_TYPES, "--odom-topic")
+
+    def lidar_odometry(self, topic: str, mount_height: float, role: str = "cloud topic") -> Series:
+        """(v, w) readings estimated from the clouds of ``topic`` by scan-to-scan registration
+        (``sensors.odometry``), for a bag without an odometry topic; BagError when fewer than
+        two clouds register."""
+        self.require(topic, CLOUD_TYPES, role)
+        frames: set[str] = set()
+
+        def stream() -> Iterator[tuple[int, Any]]:
+            for cloud in self.clouds(topic, role):
+                frames.add(cloud.frame_id)
+                yield cloud.stamp_ns, cloud.points
+
+        stamps, values = lidar_velocities(stream(), mount_height)
+        if len(stamps) < 2:
+            raise BagError(
+                f"{self.path}: lidar odometry from {role} {topic!r}: fewer than two pairs of "
+                f"clouds registered ({len(stamps)}); the clouds see too little vertical "
+                "structure (walls, trunks, poles) to estimate the motion"
+            )
+        return Series(stamps, values, ",".join(sorted(frames)), f"lidar odometry of {topic}")
 
     def clouds(self, topic: str, role: str = "cloud topic") -> Iterator[Cloud]:
         """Every cloud of ``topic`` in bag order."""

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from mtgnav._io import atomic_write_json, writable_dir
-from mtgnav.bags import CLOUD_TYPES, ODOMETRY_TYPES, POSE_TYPES, BagError, BagReader, Series
+from mtgnav.bags import CLOUD_TYPES, POSE_TYPES, BagError, BagReader, Series
 from mtgnav.bags.io import TF_TYPE
 from mtgnav.bags.messages import stamp_ns_of
 from mtgnav.config import ConfigError, to_dict
@@ -59,14 +59,23 @@ from mtgnav.world.grid import SemanticMap
 log = logging.getLogger(__name__)
 
 
+# Where the velocities come from: the bag's odometry topic, or the clouds (lidar odometry).
+ODOM_SOURCES = ("topic", "lidar")
+LIDAR_ODOMETRY_NOTE = (
+    "odometry estimated from the clouds by scan-to-scan registration (lidar odometry), not measured"
+)
+
+
 @dataclass
 class FromBagConfig:
     """How a bag becomes samples (times [s]); the rest (specs, ground truth, grid, sample
     spacing, split fractions, seed) is the ``DatasetConfig``'s."""
 
     cloud_topic: str = "/velodyne_points"
-    odom_topic: str = "/odom"
+    odom_topic: str | None = "/odom"  # None with odom_source "lidar"
     pose_topic: str = "/robot_pose"
+    odom_source: str = "topic"  # "topic": odom_topic's twists; "lidar": estimated from the
+    # clouds (sensors.odometry), flagged in the manifest
     map_frame: str | None = "map"  # poses must be in this frame; None: not checked
     base_frame: str = "base_link"  # child frame picked on a tf pose topic
     block_seconds: float = 60.0
@@ -82,9 +91,21 @@ class FromBagConfig:
     cloud: CloudConfig = field(default_factory=CloudConfig)
 
     def __post_init__(self) -> None:
+        if self.odom_source not in ODOM_SOURCES:
+            raise ConfigError(
+                f"FromBagConfig.odom_source {self.odom_source!r} is not one of {ODOM_SOURCES}"
+            )
         for name in ("cloud_topic", "odom_topic", "pose_topic"):
+            if name == "odom_topic" and self.odom_source == "lidar":
+                continue
             if not getattr(self, name):
-                raise ConfigError(f"FromBagConfig.{name} must name a topic")
+                raise ConfigError(
+                    f"FromBagConfig.{name} must name a topic"
+                    + (
+                        " (or use odom_source 'lidar': --odom-source lidar)"
+                        * (name == "odom_topic")
+                    )
+                )
         for name in ("block_seconds", "scan_tolerance", "max_pose_gap", "max_odom_gap"):
             v = getattr(self, name)
             if v is None and name == "scan_tolerance":
@@ -161,7 +182,8 @@ class _Sample:
 
 def _check_topics(bag: BagReader, cfg: FromBagConfig) -> None:
     bag.require(cfg.cloud_topic, CLOUD_TYPES, "--cloud-topic")
-    bag.require(cfg.odom_topic, ODOMETRY_TYPES, "--odom-topic")
+    if cfg.odom_source == "topic":
+        bag.require_odometry(cfg.odom_topic)
     bag.require(cfg.pose_topic, (*POSE_TYPES, TF_TYPE), "--pose-topic")
 
 
@@ -334,7 +356,11 @@ def dataset_from_bag(
 
     with BagReader(bag_path) as bag:
         _check_topics(bag, cfg)
-        odom = _finite_odometry(bag.odometry(cfg.odom_topic, "--odom-topic"), bag_path, cfg)
+        if cfg.odom_source == "lidar":
+            odom = bag.lidar_odometry(cfg.cloud_topic, sensor.mount_height, "--cloud-topic")
+        else:
+            odom = bag.odometry(cfg.odom_topic, "--odom-topic")
+        odom = _finite_odometry(odom, bag_path, cfg)
         poses = bag.poses(
             cfg.pose_topic, "--pose-topic", parent_frame=cfg.map_frame, child_frame=cfg.base_frame
         )
@@ -423,7 +449,13 @@ def dataset_from_bag(
             " and no ".join(missing),
         )
     man = make_manifest(dataset, settings, sid, entries, splits)
-    man["from_bag"] = {"skipped": counts, "unreachable_frames": unreachable}
+    man["from_bag"] = {
+        "skipped": counts,
+        "unreachable_frames": unreachable,
+        "odometry": LIDAR_ODOMETRY_NOTE if cfg.odom_source == "lidar" else "measured",
+    }
+    if cfg.odom_source == "lidar":
+        man["warnings"] = [f"odometry_estimated: {LIDAR_ODOMETRY_NOTE}"]
     atomic_write_json(out / "manifest.json", man)
     return man
 

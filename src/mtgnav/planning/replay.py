@@ -30,7 +30,6 @@ from mtgnav.bags import (
     BAG_FORMATS,
     CLOUD_TYPES,
     MARKERS_TYPE,
-    ODOMETRY_TYPES,
     PATH_TYPE,
     BagError,
     BagReader,
@@ -46,6 +45,10 @@ from mtgnav.planning.planner import Planner
 from mtgnav.sensors.pointcloud import PointCloudError
 
 STRING_TYPE = "std_msgs/msg/String"
+LIDAR_ODOMETRY_WARNING = (
+    "odometry_estimated: the velocities come from the clouds (scan-to-scan registration, "
+    "--odom-source lidar), not from an odometry topic"
+)
 
 
 @dataclass
@@ -53,7 +56,7 @@ class ReplayConfig:
     """Topics in and out, the goal, and the output format."""
 
     cloud_topic: str = "/velodyne_points"
-    odom_topic: str = "/odom"
+    odom_topic: str | None = "/odom"  # None with odom_source "lidar"
     path_topic: str = "/mtgnav/path"
     markers_topic: str = "/mtgnav/trajectories"
     status_topic: str = "/mtgnav/plan"
@@ -61,9 +64,17 @@ class ReplayConfig:
     goal: tuple[float, float] | None = None  # robot frame [m]; None: (horizon, 0)
     format: str | None = None  # output bag format; None: the input's
     max_bad_share: float = 0.5  # more clouds that do not fit the sensor spec: an error
+    odom_source: str = "topic"  # "topic": odom_topic's twists; "lidar": estimated from the
+    # clouds (lidar odometry), flagged in every plan's warnings
 
     def __post_init__(self) -> None:
+        if self.odom_source not in ("topic", "lidar"):
+            raise ConfigError(
+                f"ReplayConfig.odom_source {self.odom_source!r} is not 'topic' or 'lidar'"
+            )
         for name in ("cloud_topic", "odom_topic", "path_topic", "markers_topic", "status_topic"):
+            if name == "odom_topic" and self.odom_source == "lidar":
+                continue
             if not getattr(self, name):
                 raise ConfigError(f"ReplayConfig.{name} must name a topic")
         outs = [self.path_topic, self.markers_topic, self.status_topic]
@@ -128,12 +139,18 @@ def replay_bag(
     z = -planner.sensor.mount_height
     with BagReader(bag_path) as bag:
         bag.require(cfg.cloud_topic, CLOUD_TYPES, "--cloud-topic")
-        odom_type = bag.require(cfg.odom_topic, ODOMETRY_TYPES, "--odom-topic")
+        topics, estimated, odom_type = [cfg.cloud_topic], None, ""
+        if cfg.odom_source == "lidar":
+            estimated = bag.lidar_odometry(cfg.cloud_topic, planner.sensor.mount_height)
+        else:
+            odom_type = bag.require_odometry(cfg.odom_topic)
+            topics.append(cfg.odom_topic)
+        fed = 0  # estimated readings given to the planner so far
         fmt = cfg.format or default_out_format(bag.format, out)
         summary = ReplaySummary(bag_path, out, fmt)
         with BagWriter(out, fmt, overwrite=overwrite) as w:
             ts = w.typestore
-            for topic, bag_ns, msg, _ in bag.stream([cfg.cloud_topic, cfg.odom_topic]):
+            for topic, bag_ns, msg, _ in bag.stream(topics):
                 if topic == cfg.odom_topic:
                     v, om = velocity_of(msg, odom_type)
                     stamp = stamp_ns_of(msg.header.stamp) * 1e-9
@@ -143,6 +160,12 @@ def replay_bag(
                         summary.skipped_odometry += 1
                     continue
                 cloud = bag.cloud_of(msg, topic)
+                while estimated is not None and fed < len(estimated.stamp_ns):
+                    if estimated.stamp_ns[fed] > cloud.stamp_ns:
+                        break
+                    v, om = estimated.values[fed]
+                    planner.add_odometry(float(v), float(om), int(estimated.stamp_ns[fed]) * 1e-9)
+                    fed += 1
                 summary.clouds += 1
                 summary.frames.add(cloud.frame_id)
                 if cfg.copy_clouds:
@@ -179,7 +202,10 @@ def replay_bag(
                     plan.blocked,
                 )
                 w.write(cfg.markers_topic, MARKERS_TYPE, markers, bag_ns)
-                text = json.dumps(plan.to_json(), allow_nan=False)
+                record = plan.to_json()
+                if estimated is not None:
+                    record["warnings"] = [*record["warnings"], LIDAR_ODOMETRY_WARNING]
+                text = json.dumps(record, allow_nan=False)
                 w.write(cfg.status_topic, STRING_TYPE, ts.types[STRING_TYPE](data=text), bag_ns)
             if summary.clouds and summary.bad_clouds > cfg.max_bad_share * summary.clouds:
                 raise BagError(

@@ -43,7 +43,7 @@ class RecordConfig:
 
     format: str = "ros2-mcap"  # one of bags.BAG_FORMATS
     cloud_topic: str = "/velodyne_points"
-    odom_topic: str = "/odom"
+    odom_topic: str | None = "/odom"  # None: no odometry topic (a lidar-only recording)
     pose_topic: str | None = "/robot_pose"  # None: no pose topic
     odom_type: str = "nav_msgs/msg/Odometry"  # or geometry_msgs/msg/TwistStamped
     pose_type: str = "geometry_msgs/msg/PoseStamped"  # one of bags.POSE_TYPES, or TF_TYPE
@@ -125,7 +125,8 @@ def record_bag(
     events: list[tuple[int, int, str, int]] = [
         (int(t) + latency, 1, "cloud", i) for i, t in enumerate(cloud_ns)
     ]
-    events += [(int(t), 0, "odom", i) for i, t in enumerate(odom_ns)]
+    if cfg.odom_topic is not None:
+        events += [(int(t), 0, "odom", i) for i, t in enumerate(odom_ns)]
     if cfg.pose_topic is not None:
         events += [(int(t), 0, "pose", i) for i, t in enumerate(odom_ns)]
     events.sort()
@@ -167,7 +168,7 @@ def record_bag(
         Path(out),
         dr,
         cloud_ns,
-        odom_ns,
+        odom_ns if cfg.odom_topic is not None else np.zeros(0, np.int64),
         odom_ns.copy() if cfg.pose_topic is not None else np.zeros(0, np.int64),
         counts,
     )
