@@ -9,7 +9,13 @@ from PIL import Image
 
 from mtgnav.world import Cls, SemanticMap
 from mtgnav.world.grid import MapError
-from mtgnav.world.io import load_map, save_colour_yaml, save_semantic_map
+from mtgnav.world.io import (
+    GND_EXACT,
+    GND_WARN_SHARE,
+    load_map,
+    save_colour_yaml,
+    save_semantic_map,
+)
 
 
 def _campus():
@@ -67,3 +73,44 @@ def test_resolution_given_for_a_yaml_map_must_agree_with_it(tmp_path):
     assert load_map(path, resolution=0.25).resolution == 0.25
     with pytest.raises(MapError, match="says resolution 0.25"):
         load_map(path, resolution=0.1)
+
+
+def _anti_aliased(path, seed=0):
+    """A 120 x 120 colour map of legend-coloured blobs drawn at 4x and box-filtered down, as a
+    drawing program anti-aliases: every edge pixel is a blend of its two neighbours' colours."""
+    rng = np.random.default_rng(seed)
+    big = np.full((480, 480, 3), 255, np.uint8)
+    yy, xx = np.mgrid[:480, :480]
+    for colour in [(0, 255, 0), (255, 0, 0), (0, 0, 255), (255, 255, 0)] * 12:
+        cx, cy, r = rng.uniform(0, 480), rng.uniform(0, 480), rng.uniform(10, 40)
+        big[(xx - cx) ** 2 + (yy - cy) ** 2 < r * r] = colour
+    small = Image.fromarray(big).resize((120, 120), Image.Resampling.BOX)
+    small.save(path)
+    return np.asarray(small)
+
+
+def test_anti_aliased_edges_are_not_counted_as_unmatched(tmp_path, caplog):
+    pixels = _anti_aliased(tmp_path / "drawn.png")
+    legend = np.array([(0, 255, 0), (255, 0, 0), (0, 0, 255), (255, 255, 0), (255, 255, 255)])
+    d2 = ((pixels[:, :, None].astype(int) - legend) ** 2).sum(-1)  # (H, W, 5)
+    assert (d2 > GND_EXACT**2).all(-1).mean() > GND_WARN_SHARE  # more blends than the share
+    with caplog.at_level(logging.WARNING, logger="mtgnav"):
+        load_map(tmp_path / "drawn.png", resolution=0.1)
+    assert caplog.text == ""
+
+
+def test_the_unmatched_colour_warning_is_given_once_per_map(tmp_path, caplog):
+    from mtgnav.world.io import colour_warning_given
+
+    pixels = np.full((10, 10, 3), (128, 0, 128), np.uint8)  # purple: no legend colour
+    Image.fromarray(pixels).save(tmp_path / "a.png")
+    Image.fromarray(pixels).save(tmp_path / "b.png")
+    with caplog.at_level(logging.WARNING, logger="mtgnav"):
+        for _ in range(3):  # as data build loads it (the command, then each area)
+            load_map(tmp_path / "a.png", resolution=0.1, tolerance=255)
+    assert caplog.text.count("match no legend colour") == 1
+    caplog.clear()
+    colour_warning_given(tmp_path / "b.png")  # a worker process: its command warned already
+    with caplog.at_level(logging.WARNING, logger="mtgnav"):
+        load_map(tmp_path / "b.png", resolution=0.1, tolerance=255)
+    assert caplog.text == ""

@@ -87,11 +87,11 @@ def navigate_command(
             f"of --start {start[0]:g},{start[1]:g}: the run would end before it starts; "
             "choose a goal farther away"
         )
-    out_dir = None
     if out is not None:
-        out_dir = writable_dir(claim_outputs(out, NAVIGATE_OUTPUTS, overwrite))
+        claim_outputs(out, NAVIGATE_OUTPUTS, overwrite)
     settings = settings or WorldSettings()
     nav_world = NavWorld.build(load_world_map(world, settings), settings, seed)
+    out_dir = writable_dir(out) if out is not None else None
     if start is None:
         pair = sample_pairs(nav_world, 1, (50.0, 150.0), seed)[0]
     else:
