@@ -6,7 +6,6 @@ import errno
 import os
 
 import pytest
-from cli_output import error_line
 from nav_worlds import settings
 
 import mtgnav.navigation.commands as commands
@@ -15,6 +14,13 @@ from mtgnav.cli import main
 from mtgnav.errors import user_message
 from mtgnav.navigation.world import NavigationError
 from mtgnav.world.io import save_semantic_map
+
+
+def error_line(capsys) -> str:
+    """The command's one stderr line, ``mtgnav: error: ...`` (no traceback)."""
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mtgnav: error: ") and "\n" not in err, err
+    return err
 
 
 def test_navigate_leaves_no_run_json_when_its_gif_or_mcap_fails(
@@ -61,3 +67,17 @@ def test_a_negative_campus_seed_is_one_line(world, capsys, tmp_path):
     line = error_line(capsys)
     assert f"--world {world[8:]}: a campus seed is a non-negative integer" in line, line
     assert not (tmp_path / "r").exists()
+
+
+def test_the_quick_benchmark_drives_a_learned_planner_with_its_own_lidar():
+    from mtgnav.navigation.benchmark import BenchmarkConfig
+    from mtgnav.planning import Planner
+
+    quick = BenchmarkConfig.quick()
+    assert quick.settings.sensor.azimuth_resolution_deg == 1.0
+    assert commands._quick_sensor(quick, ["geometric", "straight"]) == quick
+    cfg = commands._quick_sensor(quick, ["geometric", "mtg"])
+    shipped = Planner("mtg")
+    assert cfg.settings.sensor == shipped.sensor
+    assert cfg.settings.campus == quick.settings.campus and cfg.pairs == quick.pairs
+    Planner("mtg", sensor=cfg.settings.sensor)  # the beam layout fits: no PlanningError
