@@ -117,11 +117,12 @@ def test_navigate_benchmark_with_overwrite_removes_only_the_earlier_outputs(full
     (full_disk / "b").mkdir()
     (full_disk / "b" / "old-failure.gif").touch()  # an earlier run's (empty: the disk is full)
     (full_disk / "b" / "notes.txt").touch()  # the user's
+    (full_disk / "b" / "drawing.gif").touch()  # the user's too: no recording's name
     argv = ["navigate", "benchmark", "--quick", "--planner", "straight", "--pairs", "1"]
     assert main([*argv, "--no-gif", "--overwrite", "--out", str(full_disk / "b")]) == 2
     line = error_line(capsys)
     assert f"{full_disk}/b/results.json: No space left on device" in line, line
-    assert leftovers(full_disk) == ["b/notes.txt"]
+    assert leftovers(full_disk) == ["b/drawing.gif", "b/notes.txt"]
 
 
 # ------------------------------------------------------------------------------ overwrites

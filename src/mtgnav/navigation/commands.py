@@ -53,7 +53,9 @@ def _config(cls, path: str | os.PathLike | None, sets: list[str] | None, base=No
 # What each command writes into its --out folder: an earlier run's files, which are refused
 # unless --overwrite (which removes them first).
 NAVIGATE_OUTPUTS = ("run.json", "run.gif", "run.mcap")
-BENCHMARK_OUTPUTS = ("results.json", "runs.csv", "table.md", "*.gif", "*.mcap")
+BENCHMARK_OUTPUTS = ("results.json", "runs.csv", "table.md") + tuple(
+    f"*-{kind}.{ext}" for kind in ("success", "failure") for ext in ("gif", "mcap")
+)  # the recordings are <planner>-success.gif ... (see record_examples)
 
 
 def navigate_command(
