@@ -189,17 +189,25 @@ def benchmark_command(
 
 
 def _quick_sensor(cfg: BenchmarkConfig, planners: list[str]) -> BenchmarkConfig:
-    """``cfg`` with the lidar of the first learned planner among ``planners`` (a model reads
-    only the beam layout it was trained on), or unchanged when all are classical."""
+    """``cfg`` with the lidar of the first planner among ``planners`` that cannot read its
+    lidar (a learned model reads only the beam layout it was trained on), or unchanged when
+    all can (the classical peers)."""
+    from mtgnav.errors import MtgnavError
     from mtgnav.planning import Planner
 
     for name in planners:
         if name in ("oracle", "straight"):
             continue
-        planner = Planner(name)
-        if getattr(planner.generator, "geometry", None) is not None:
-            settings = dataclasses.replace(cfg.settings, sensor=planner.sensor)
-            return dataclasses.replace(cfg, settings=settings)
+        try:
+            Planner(name, sensor=cfg.settings.sensor, task=cfg.settings.task)
+            continue
+        except MtgnavError:
+            pass
+        try:
+            own = Planner(name, task=cfg.settings.task).sensor
+        except MtgnavError:  # a bad name: make_planner names it
+            continue
+        return dataclasses.replace(cfg, settings=dataclasses.replace(cfg.settings, sensor=own))
     return cfg
 
 
