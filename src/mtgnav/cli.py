@@ -606,7 +606,9 @@ def build_parser() -> argparse.ArgumentParser:
         "within 2 m, a collision, too much non-traversable ground, a dead end or the time "
         "limit. With --out: run.json, run.gif and run.mcap (Foxglove schemas).",
     )
-    nav.add_argument("--world", help="procedural campus seed (an integer) or a map file")
+    nav.add_argument(
+        "--world", help="procedural campus seed (a non-negative integer) or a map file"
+    )
     nav.add_argument(
         "--start",
         type=_pose,
