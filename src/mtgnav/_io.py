@@ -3,9 +3,9 @@
 Every writer goes through ``atomic_path`` (files) or ``remove_stale_temporaries`` +
 ``named_write`` (temporary folders: checkpoints, bags): a write that fails (a full disk, a
 quota, an I/O error) raises an ``OSError`` naming the file the user asked for, never the hidden
-temporary, and the temporary is removed. Temporaries are named ``.tmp-<target name>.<8 random characters>`` (or
-``-`` before them); those a killed earlier run left behind are removed by the next write of the
-same target, only if they are older than this process.
+temporary, and the temporary is removed. Temporaries are named ``.tmp-<target name>.`` (or
+``-``) and 8 random characters; those a killed earlier run left behind are removed by the next
+write of the same target, only if they are older than this process.
 """
 
 from __future__ import annotations
