@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from mtgnav._io import unwritable
+from mtgnav._io import named_write, remove_stale_temporaries, unwritable
 from mtgnav.bags.errors import BagError
 from mtgnav.bags.messages import (
     CLOUD_TYPES,
@@ -33,6 +33,7 @@ from mtgnav.bags.messages import (
     stamp_ns_of,
     velocity_of,
 )
+from mtgnav.sensors.odometry import lidar_velocities
 
 BAG_FORMATS = ("ros1", "ros2-sqlite3", "ros2-mcap")
 TF_TYPE = "tf2_msgs/msg/TFMessage"
@@ -213,6 +214,39 @@ class BagReader:
             raise BagError(f"{self.path}: {topic!r} at {stamp * 1e-9:.6f} s: {e}") from e
         return Cloud(stamp, str(msg.header.frame_id), points)
 
+    def require_odometry(self, topic: str | None) -> str:
+        """The message type of odometry topic ``topic`` (``--odom-topic``); BagError listing
+        the bag's odometry topics, and naming ``--odom-source lidar``, when it is missing."""
+        if topic is None or topic not in self.topics:
+            have = [t.name for t in self.topics.values() if t.msgtype in ODOMETRY_TYPES]
+            given = f"--odom-topic {topic!r} is not in the bag" if topic else "no --odom-topic"
+            raise BagError(
+                f"{self.path}: {given}; its odometry topics: {', '.join(have) or 'none'} (for a "
+                "bag without odometry, --odom-source lidar estimates it from the clouds)"
+            )
+        return self.require(topic, ODOMETRY_TYPES, "--odom-topic")
+
+    def lidar_odometry(self, topic: str, mount_height: float, role: str = "cloud topic") -> Series:
+        """(v, w) readings estimated from the clouds of ``topic`` by scan-to-scan registration
+        (``sensors.odometry``), for a bag without an odometry topic; BagError when fewer than
+        two clouds register."""
+        self.require(topic, CLOUD_TYPES, role)
+        frames: set[str] = set()
+
+        def stream() -> Iterator[tuple[int, Any]]:
+            for cloud in self.clouds(topic, role):
+                frames.add(cloud.frame_id)
+                yield cloud.stamp_ns, cloud.points
+
+        stamps, values = lidar_velocities(stream(), mount_height)
+        if len(stamps) < 2:
+            raise BagError(
+                f"{self.path}: lidar odometry from {role} {topic!r}: fewer than two pairs of "
+                f"clouds registered ({len(stamps)}); the clouds see too little vertical "
+                "structure (walls, trunks, poles) to estimate the motion"
+            )
+        return Series(stamps, values, ",".join(sorted(frames)), f"lidar odometry of {topic}")
+
     def clouds(self, topic: str, role: str = "cloud topic") -> Iterator[Cloud]:
         """Every cloud of ``topic`` in bag order."""
         self.require(topic, CLOUD_TYPES, role)
@@ -328,6 +362,7 @@ class BagWriter:
 
     def __enter__(self) -> BagWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(self.path)
         try:
             self._tmpdir = Path(
                 tempfile.mkdtemp(prefix=f".tmp-{self.path.name}.", dir=self.path.parent)
@@ -344,7 +379,12 @@ class BagWriter:
 
             plugin = StoragePlugin.MCAP if self.format == "ros2-mcap" else StoragePlugin.SQLITE3
             self._writer = Writer(inner, version=8, storage_plugin=plugin)
-        self._writer.open()
+        try:
+            with named_write(self.path, self._tmpdir):
+                self._writer.open()
+        except BaseException:
+            shutil.rmtree(self._tmpdir, ignore_errors=True)
+            raise
         return self
 
     def write(self, topic: str, msgtype: str, msg: Any, stamp_ns: int) -> None:
@@ -365,20 +405,22 @@ class BagWriter:
             if self.format == "ros1"
             else ts.serialize_cdr(msg, msgtype)
         )
-        self._writer.write(conn, int(stamp_ns), data)
+        with named_write(self.path, self._tmpdir):  # a full disk: an OSError naming the bag
+            self._writer.write(conn, int(stamp_ns), data)
         self.counts[topic] += 1
 
     def __exit__(self, exc_type: object, *exc: object) -> None:
         assert self._tmpdir is not None
         try:
-            if self._writer is not None:
-                self._writer.close()
-            self._writer = None
-            if exc_type is None:
-                inner = self._tmpdir / self.path.name
-                if self.path.is_dir() and not self.path.is_symlink():
-                    # a folder cannot be replaced in one rename: move the old one aside first
-                    os.replace(self.path, self._tmpdir / ".old")
-                os.replace(inner, self.path)  # a file (ROS 1 bag) is replaced atomically
+            with named_write(self.path, self._tmpdir):
+                if self._writer is not None:
+                    self._writer.close()
+                self._writer = None
+                if exc_type is None:
+                    inner = self._tmpdir / self.path.name
+                    if self.path.is_dir() and not self.path.is_symlink():
+                        # a folder cannot be replaced in one rename: move the old one aside first
+                        os.replace(self.path, self._tmpdir / ".old")
+                    os.replace(inner, self.path)  # a file (ROS 1 bag) is replaced atomically
         finally:
             shutil.rmtree(self._tmpdir, ignore_errors=True)

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from mtgnav._io import atomic_write_json, writable_dir
-from mtgnav.bags import CLOUD_TYPES, ODOMETRY_TYPES, POSE_TYPES, BagError, BagReader, Series
+from mtgnav.bags import CLOUD_TYPES, POSE_TYPES, BagError, BagReader, Series
 from mtgnav.bags.io import TF_TYPE
 from mtgnav.bags.messages import stamp_ns_of
 from mtgnav.config import ConfigError, to_dict
@@ -59,14 +59,23 @@ from mtgnav.world.grid import SemanticMap
 log = logging.getLogger(__name__)
 
 
+# Where the velocities come from: the bag's odometry topic, or the clouds (lidar odometry).
+ODOM_SOURCES = ("topic", "lidar")
+LIDAR_ODOMETRY_NOTE = (
+    "odometry estimated from the clouds by scan-to-scan registration (lidar odometry), not measured"
+)
+
+
 @dataclass
 class FromBagConfig:
     """How a bag becomes samples (times [s]); the rest (specs, ground truth, grid, sample
     spacing, split fractions, seed) is the ``DatasetConfig``'s."""
 
     cloud_topic: str = "/velodyne_points"
-    odom_topic: str = "/odom"
+    odom_topic: str | None = "/odom"  # None with odom_source "lidar"
     pose_topic: str = "/robot_pose"
+    odom_source: str = "topic"  # "topic": odom_topic's twists; "lidar": estimated from the
+    # clouds (sensors.odometry), flagged in the manifest
     map_frame: str | None = "map"  # poses must be in this frame; None: not checked
     base_frame: str = "base_link"  # child frame picked on a tf pose topic
     block_seconds: float = 60.0
@@ -75,13 +84,28 @@ class FromBagConfig:
     # the scan period, as planning.HistoryConfig
     max_pose_gap: float = 0.5  # bracketing poses at most this far apart
     max_odom_gap: float = 0.5  # an odometry reading is at most this old
-    max_bad_share: float = 0.5  # more clouds that do not fit the sensor spec: an error
+    max_bad_share: float = 0.5  # more clouds that do not fit the sensor spec (or more
+    # odometry readings that are not finite): an error
+    max_off_map_share: float = 0.5  # more sampled poses off the map or off traversable
+    # ground: an error (the map of another place, or poses in another frame)
     cloud: CloudConfig = field(default_factory=CloudConfig)
 
     def __post_init__(self) -> None:
+        if self.odom_source not in ODOM_SOURCES:
+            raise ConfigError(
+                f"FromBagConfig.odom_source {self.odom_source!r} is not one of {ODOM_SOURCES}"
+            )
         for name in ("cloud_topic", "odom_topic", "pose_topic"):
+            if name == "odom_topic" and self.odom_source == "lidar":
+                continue
             if not getattr(self, name):
-                raise ConfigError(f"FromBagConfig.{name} must name a topic")
+                raise ConfigError(
+                    f"FromBagConfig.{name} must name a topic"
+                    + (
+                        " (or use odom_source 'lidar': --odom-source lidar)"
+                        * (name == "odom_topic")
+                    )
+                )
         for name in ("block_seconds", "scan_tolerance", "max_pose_gap", "max_odom_gap"):
             v = getattr(self, name)
             if v is None and name == "scan_tolerance":
@@ -93,10 +117,10 @@ class FromBagConfig:
                 f"FromBagConfig.gap_seconds must lie in [0, block_seconds = "
                 f"{self.block_seconds}), got {self.gap_seconds}"
             )
-        if not 0 <= self.max_bad_share <= 1:
-            raise ConfigError(
-                f"FromBagConfig.max_bad_share must lie in [0, 1], got {self.max_bad_share}"
-            )
+        for name in ("max_bad_share", "max_off_map_share"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and 0 <= v <= 1):
+                raise ConfigError(f"FromBagConfig.{name} must lie in [0, 1], got {v!r}")
 
 
 def interpolate_poses(
@@ -158,7 +182,8 @@ class _Sample:
 
 def _check_topics(bag: BagReader, cfg: FromBagConfig) -> None:
     bag.require(cfg.cloud_topic, CLOUD_TYPES, "--cloud-topic")
-    bag.require(cfg.odom_topic, ODOMETRY_TYPES, "--odom-topic")
+    if cfg.odom_source == "topic":
+        bag.require_odometry(cfg.odom_topic)
     bag.require(cfg.pose_topic, (*POSE_TYPES, TF_TYPE), "--pose-topic")
 
 
@@ -225,6 +250,50 @@ def _pick_samples(
     return picked, counts
 
 
+def _finite_odometry(odom: Series, bag_path: Path, cfg: FromBagConfig) -> Series:
+    """``odom`` without its non-finite readings (NaN or inf twists: samples needing them are
+    left out as without odometry); BagError when more than ``max_bad_share`` of them are."""
+    ok = np.isfinite(odom.values).all(axis=1)
+    n_bad = int((~ok).sum())
+    if n_bad == 0:
+        return odom
+    if n_bad > cfg.max_bad_share * len(ok):
+        raise BagError(
+            f"{bag_path}: {n_bad} of {len(ok)} readings on --odom-topic {odom.topic!r} "
+            f"({n_bad / len(ok):.0%}) are not finite (NaN or inf twists); fix the recording "
+            "or choose another odometry topic"
+        )
+    log.warning("%s: %d non-finite odometry readings left out", bag_path, n_bad)
+    return Series(odom.stamp_ns[ok], odom.values[ok], odom.frame_id, odom.topic)
+
+
+def _check_poses_fit(
+    poses: np.ndarray,
+    world: SemanticMap,
+    profile: str,
+    cfg: FromBagConfig,
+    bag_path: Path,
+    map_path: Path,
+) -> None:
+    """Refuse a map that the sampled poses (N, 3) do not fit: more than ``max_off_map_share``
+    of them off the map or on ground ``profile`` cannot cross (another campus's map, or poses
+    in another frame) would leave a dataset of a few stray frames."""
+    if len(poses) == 0:
+        return
+    rc = world.frame.world_to_cell(poses[:, :2])
+    inside = world.frame.contains(rc)
+    trav = np.zeros(len(poses), bool)
+    trav[inside] = world.traversable(profile)[rc[inside, 0], rc[inside, 1]]
+    off, blocked = int((~inside).sum()), int((inside & ~trav).sum())
+    if off + blocked > cfg.max_off_map_share * len(poses):
+        raise DatasetError(
+            f"{bag_path}: the poses do not fit the map {map_path}: of {len(poses)} sampled "
+            f"poses {off / len(poses):.0%} fall off the map and {blocked / len(poses):.0%} on "
+            f"ground a {profile} robot cannot cross; is it the map of this place, and are "
+            "--pose-topic's poses in its frame?"
+        )
+
+
 def _nearest(sorted_ns: np.ndarray, t: int) -> int:
     """Index of the stamp nearest ``t`` in an ascending array (the earlier on a tie); -1 if
     empty."""
@@ -264,6 +333,12 @@ def dataset_from_bag(
     from mtgnav.world.io import load_map
 
     bag_path, map_path, out = Path(bag_path), Path(map_path), Path(out)
+    src, dst = bag_path.resolve(), out.resolve()
+    if src == dst or src.is_relative_to(dst) or dst.is_relative_to(src):
+        raise DatasetError(
+            f"--out {out}: is (or holds, or lies inside) the input bag {bag_path}; "
+            "write the dataset to another folder"
+        )
     dataset = dataset or DatasetConfig()
     cfg = cfg or FromBagConfig()
     if cfg.gap_seconds < (dataset.sensor.n_scans - 1) * dataset.sensor.scan_period:
@@ -281,12 +356,18 @@ def dataset_from_bag(
 
     with BagReader(bag_path) as bag:
         _check_topics(bag, cfg)
-        odom = bag.odometry(cfg.odom_topic, "--odom-topic")
+        if cfg.odom_source == "lidar":
+            odom = bag.lidar_odometry(cfg.cloud_topic, sensor.mount_height, "--cloud-topic")
+        else:
+            odom = bag.odometry(cfg.odom_topic, "--odom-topic")
+        odom = _finite_odometry(odom, bag_path, cfg)
         poses = bag.poses(
             cfg.pose_topic, "--pose-topic", parent_frame=cfg.map_frame, child_frame=cfg.base_frame
         )
         cloud_ns, cloud_frames = _cloud_stamps(bag, cfg.cloud_topic)
         candidates, counts = _pick_samples(cloud_ns, odom, poses, dataset, cfg)
+        _check_poses_fit(np.array([c[3] for c in candidates]), world, task.profile, cfg,
+                         bag_path, map_path)  # fmt: skip
 
         planner = GroundTruthPlanner(world, task, dataset.groundtruth)
         samples: list[_Sample] = []
@@ -368,7 +449,13 @@ def dataset_from_bag(
             " and no ".join(missing),
         )
     man = make_manifest(dataset, settings, sid, entries, splits)
-    man["from_bag"] = {"skipped": counts, "unreachable_frames": unreachable}
+    man["from_bag"] = {
+        "skipped": counts,
+        "unreachable_frames": unreachable,
+        "odometry": LIDAR_ODOMETRY_NOTE if cfg.odom_source == "lidar" else "measured",
+    }
+    if cfg.odom_source == "lidar":
+        man["warnings"] = [f"odometry_estimated: {LIDAR_ODOMETRY_NOTE}"]
     atomic_write_json(out / "manifest.json", man)
     return man
 
