@@ -30,7 +30,10 @@ def cmd_data_synth(args: argparse.Namespace) -> int:
     from mtgnav.data.builder import build_dataset, synth_specs
 
     cfg = _dataset_config(args)
-    man = build_dataset(cfg, synth_specs(args.worlds, args.seed), args.out, args.workers)
+    specs = synth_specs(args.worlds, args.seed)
+    man = build_dataset(
+        cfg, specs, args.out, args.workers, executor=args.executor, address=args.address
+    )
     c = man["counts"]
     print(f"wrote {args.out}: {c['worlds']} worlds, {c['samples']} samples, {c['scans']} scans")
     return 0
@@ -45,7 +48,15 @@ def cmd_data_build(args: argparse.Namespace) -> int:
     cfg = fit_to_map(_dataset_config(args), world.resolution)
     world.require_traversable(cfg.task.profile)
     specs = area_specs(args.map, world, args.areas, args.seed, kwargs, cfg.task)
-    man = build_dataset(cfg, specs, args.out, args.workers, extra={"map": str(args.map)})
+    man = build_dataset(
+        cfg,
+        specs,
+        args.out,
+        args.workers,
+        extra={"map": str(args.map)},
+        executor=args.executor,
+        address=args.address,
+    )
     c = man["counts"]
     print(f"wrote {args.out}: {c['worlds']} areas, {c['samples']} samples, {c['scans']} scans")
     return 0
@@ -307,7 +318,25 @@ def build_parser() -> argparse.ArgumentParser:
             metavar="KEY=VALUE",
             help="override, e.g. sensor.mount_height=0.9",
         )
-        q.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+        q.add_argument(
+            "--workers",
+            type=int,
+            default=None,
+            help="processes, or Ray tasks at once (default: all cores, all the cluster's CPUs)",
+        )
+        q.add_argument(
+            "--executor",
+            choices=["local", "ray"],
+            default="local",
+            help="local: a process pool (default); ray: one task per world on a Ray cluster "
+            "(pip install 'mtgnav[ray]'; see docs/scale.md)",
+        )
+        q.add_argument(
+            "--address",
+            default=None,
+            help="with --executor ray: the cluster's HEAD:6379 or 'auto' (default: RAY_ADDRESS, "
+            "else a local Ray instance)",
+        )
         q.add_argument(
             "--profile",
             choices=["sidewalk", "offroad", "legged"],

@@ -2,7 +2,8 @@
 
 ``build_dataset`` is what ``mtgnav data synth`` (procedural campuses) and ``mtgnav data build``
 (a user's map, split into areas) call. Each world is simulated independently from its own seed,
-so the result is the same for a seed whatever the number of worker processes.
+so the result is the same for a seed whatever the number of worker processes, and whether
+they are local processes or Ray tasks on a cluster (``executor="ray"``, ``data/ray_build.py``).
 """
 
 from __future__ import annotations
@@ -106,6 +107,8 @@ class WorldSpec:
     area: tuple[float, float, float, float] | None = None
     context: tuple[float, float, float, float] | None = None
 
+
+EXECUTORS = ("local", "ray")  # where build_dataset runs the worlds: a process pool, a Ray cluster
 
 # What the ground truth's view rule (``groundtruth.paths.view_mask``) changed, per world.
 _VIEW_STATS = ("view_dropped_paths", "view_changed_frames", "view_emptied_frames")
@@ -241,14 +244,19 @@ def simulate_world(
     )
 
 
-def _load_spec_world(spec: WorldSpec, cfg: DatasetConfig):
-    """(world, drive_map) of a spec: a campus, or an area's context and the area itself."""
+def _load_spec_world(spec: WorldSpec, cfg: DatasetConfig, full_map: SemanticMap | None = None):
+    """(world, drive_map) of a spec: a campus, or an area's context and the area itself.
+
+    ``full_map``: the spec's map already loaded (shipped to a Ray task), else read from
+    ``spec.map_path``."""
     if spec.map_path is None:
         world = generate_campus(cfg.campus, spec.seed)
         return world, None
-    from mtgnav.world.io import load_map
+    if full_map is None:
+        from mtgnav.world.io import load_map
 
-    world = crop_to_box(load_map(spec.map_path, **dict(spec.map_kwargs)), spec.context)
+        full_map = load_map(spec.map_path, **dict(spec.map_kwargs))
+    world = crop_to_box(full_map, spec.context)
     return world, restrict_to_area(world, spec.area)
 
 
@@ -277,13 +285,16 @@ def restrict_to_area(world: SemanticMap, area: tuple[float, float, float, float]
     return SemanticMap(classes, world.resolution, world.origin, f"{world.name}[area]")
 
 
-def _build_one(args: tuple[WorldSpec, dict[str, Any], str, str]) -> dict[str, Any]:
+def _build_one(
+    args: tuple[WorldSpec, dict[str, Any], str, str], full_map: SemanticMap | None = None
+) -> dict[str, Any]:
+    """Build (or keep, when finished) one world's shard; its manifest entry."""
     spec, cfg_dict, out, settings_id = args
     cfg = from_dict(DatasetConfig, cfg_dict)
     path = Path(out) / "worlds" / f"{spec.name}.h5"
     entry = finished_shard(path, settings_id)
     if entry is None:
-        world, drive_map = _load_spec_world(spec, cfg)
+        world, drive_map = _load_spec_world(spec, cfg, full_map)
         rec = simulate_world(world, spec.name, spec.seed, cfg, drive_map)
         try:
             entry = write_shard(rec, path, settings_id)
@@ -319,27 +330,46 @@ def build_dataset(
     workers: int | None = None,
     extra: dict[str, Any] | None = None,
     progress: bool = True,
+    executor: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Build (or resume) a dataset of ``specs`` into ``out``; returns the manifest.
 
     Shards already finished with the same settings are kept; a folder built with other
     settings is refused rather than mixed. The manifest is written last, atomically.
+    ``executor``: "local" (a process pool of ``workers``) or "ray" (one task per world on the
+    Ray cluster at ``address``, see ``data/ray_build.py``); both give the same dataset and id.
     """
     out = Path(out)
+    if executor not in EXECUTORS:
+        raise ConfigError(f"--executor {executor!r}: choose one of {', '.join(EXECUTORS)}")
+    if address is not None and executor != "ray":
+        raise ConfigError(f"--address {address}: a Ray cluster's address needs --executor ray")
     if not specs:
         raise ConfigError(f"{out}: no worlds to build (ask for at least one world or area)")
     settings = to_dict(cfg) | ({"source": extra} if extra else {})
     sid = settings_hash(settings)
     if (out / "manifest.json").exists():
         _check_rerun(out, sid, specs)
+    if executor == "ray":
+        from mtgnav.data.ray_build import import_ray
+
+        import_ray()  # a missing extra fails here, before anything is built
     writable_dir(out / "worlds", what="--out")
-    workers = max(1, min(workers or os.cpu_count() or 1, len(specs)))
-    jobs = [(s, to_dict(cfg), str(out), sid) for s in specs]
+    # Ray tasks run on other nodes: the path they write to must not depend on their cwd.
+    where = str(out.resolve()) if executor == "ray" else str(out)
+    jobs = [(s, to_dict(cfg), where, sid) for s in specs]
     entries: list[dict[str, Any]] = []
     # The bar (with total and ETA) is closed on an error too, so the error gets its own line;
     # a worker's error ends the pool (terminate), finished shards stay for the rerun.
     with tqdm(total=len(jobs), desc="worlds", unit="world", disable=not progress) as bar:
-        if workers == 1:
+        if executor == "ray":
+            from mtgnav.data.ray_build import run_on_ray
+
+            for entry in run_on_ray(jobs, address, workers):
+                entries.append(entry)
+                bar.update()
+        elif (processes := max(1, min(workers or os.cpu_count() or 1, len(specs)))) == 1:
             for job in jobs:
                 entries.append(_build_one(job))
                 bar.update()
@@ -347,7 +377,7 @@ def build_dataset(
             # spawn, not fork: forking a process whose numba/OpenMP threads already ran can
             # deadlock.
             ctx = mp.get_context("spawn")
-            with ctx.Pool(workers, initializer=_worker_init) as pool:
+            with ctx.Pool(processes, initializer=_worker_init) as pool:
                 for entry in pool.imap_unordered(_build_one, jobs):
                     entries.append(entry)
                     bar.update()
