@@ -97,3 +97,49 @@ def ddp_worker(rank: int, world: int, port: int, out: str) -> None:
     result = train(cfg, datasets=datasets(n_train=16, n_val=5))
     weights = {k: v.detach().contiguous() for k, v in result.model.state_dict().items()}
     save_file(weights, str(Path(out) / f"rank{rank}.safetensors"))
+
+
+def first_step_gradients(rank: int, world: int, per_rank: int) -> dict[str, torch.Tensor]:
+    """Gradients of the tiny MTG model after one backward pass on this rank's share of the first
+    global batch of the loop's epoch 0 (``DistributedSampler`` of ``SyntheticDataset(16)``), under
+    DDP when ``world`` > 1. The model's noise is a fixed draw per sample (the loop draws it from
+    each rank's own stream), so the global batch fixes the loss whatever the world size. In
+    float64, so that a comparison measures DDP and not float32's summation order (float32
+    agrees to a few 1e-7 relative)."""
+    from torch.nn.parallel import DistributedDataParallel
+    from torch.utils.data import DistributedSampler
+
+    from mtgnav.data.dataset import collate
+    from mtgnav.models import compute_loss, make_model
+
+    cfg = tiny_config("unused")
+    ds = SyntheticDataset(16, seed=1)
+    sampler = DistributedSampler(ds, num_replicas=world, rank=rank, shuffle=True, seed=cfg.seed)
+    sampler.set_epoch(0)
+    indices = list(sampler)[:per_rank]
+    torch.manual_seed(cfg.seed)  # the same initial weights on every rank, as in the loop
+    model = make_model(cfg.model, SENSOR, TASK, GRID).double()
+    noise = torch.randn(
+        model.latent.noise_shape(len(ds)), generator=torch.Generator().manual_seed(5)
+    ).double()
+    batch = collate([ds[i] for i in indices])
+    batch = {k: v.double() if v.is_floating_point() else v for k, v in batch.items()}
+    net = DistributedDataParallel(model) if world > 1 else model
+    loss, _ = compute_loss(net(batch, noise=noise[indices]), batch, cfg.loss, GRID)
+    loss.backward()
+    return {n: p.grad.detach().clone() for n, p in model.named_parameters() if p.grad is not None}
+
+
+def ddp_gradient_worker(rank: int, world: int, port: int, out: str, per_rank: int) -> None:
+    """One gloo rank of ``first_step_gradients`` (torch.multiprocessing.spawn target); saves
+    its gradients to ``out/grad-rank<r>.safetensors``."""
+    import torch.distributed as dist
+
+    os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), OMP_NUM_THREADS="1")
+    torch.set_num_threads(1)
+    dist.init_process_group("gloo", rank=rank, world_size=world)
+    try:
+        grads = first_step_gradients(rank, world, per_rank)
+    finally:
+        dist.destroy_process_group()
+    save_file(grads, str(Path(out) / f"grad-rank{rank}.safetensors"))
