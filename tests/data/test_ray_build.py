@@ -9,6 +9,7 @@ import pytest
 from mtgnav.config import ConfigError
 from mtgnav.data.builder import area_specs, build_dataset, synth_specs
 from mtgnav.data.format import DatasetError, read_manifest
+from mtgnav.data.ray_build import check_shard_visible
 from mtgnav.world.io import save_semantic_map
 from mtgnav.world.procedural import generate_campus
 
@@ -82,3 +83,12 @@ def test_unknown_executor_and_address_without_ray_are_refused(tiny_config, tmp_p
         build_dataset(tiny_config(), synth_specs(1, 0), tmp_path / "a", executor="dask")
     with pytest.raises(ConfigError, match="--address head:6379.*needs --executor ray"):
         build_dataset(tiny_config(), synth_specs(1, 0), tmp_path / "b", address="head:6379")
+
+
+def test_a_shard_written_to_a_node_s_own_disk_is_named_with_the_node(tmp_path):
+    entry = {"name": "campus-0003", "file": "worlds/campus-0003.h5", "bytes": 1234}
+    with pytest.raises(DatasetError, match="campus-0003.h5: .* on Ray node n7 but is missing"):
+        check_shard_visible(tmp_path, {"entry": entry, "node": "n7"})
+    (tmp_path / "worlds").mkdir()
+    (tmp_path / "worlds" / "campus-0003.h5").write_bytes(b"x" * 1234)
+    check_shard_visible(tmp_path, {"entry": entry, "node": "n7"})

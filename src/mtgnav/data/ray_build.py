@@ -96,10 +96,10 @@ def _probe(address: str, timeout: float = 5.0) -> None:
 def _connect(ray, address: str | None, workers: int | None) -> bool:
     """Join the cluster at ``address`` (None: ``RAY_ADDRESS`` or a new local instance of
     ``workers`` CPUs); True when this call started Ray (and must shut it down)."""
-    if ray.is_initialized():
-        return False
     if address:
         _probe(address)
+    if ray.is_initialized():
+        return False
     kwargs: dict[str, Any] = {"logging_level": logging.WARNING, "include_dashboard": False}
     if address is None and workers:
         kwargs["num_cpus"] = workers  # a new local instance: --workers sets its size
@@ -124,20 +124,19 @@ def _task_error(ray, e: Exception) -> Exception:
     return e
 
 
-def _check_shards_visible(out: Path, results: list[dict[str, Any]]) -> None:
-    """Every shard a task wrote must be where the driver's manifest will point: ``out`` on a
-    filesystem shared by all nodes."""
-    for r in results:
-        entry = r["entry"]
-        path = out / entry["file"]
-        size = path.stat().st_size if path.is_file() else None
-        if size != entry["bytes"]:
-            seen = "missing" if size is None else f"{size} bytes, not {entry['bytes']},"
-            raise DatasetError(
-                f"{path}: the shard of {entry['name']} was written on Ray node {r['node']} but "
-                f"is {seen} here on {socket.gethostname()}: put --out on a filesystem every "
-                "node mounts at the same path"
-            )
+def check_shard_visible(out: Path, result: dict[str, Any]) -> None:
+    """A shard a task wrote must be where the driver's manifest will point (``out`` on a
+    filesystem shared by all nodes); ``result`` is a task's {"entry", "node"}."""
+    entry = result["entry"]
+    path = out / entry["file"]
+    size = path.stat().st_size if path.is_file() else None
+    if size != entry["bytes"]:
+        seen = "missing" if size is None else f"{size} bytes, not {entry['bytes']},"
+        raise DatasetError(
+            f"{path}: the shard of {entry['name']} was written on Ray node {result['node']} "
+            f"but is {seen} here on {socket.gethostname()}: put --out on a filesystem every "
+            "node mounts at the same path"
+        )
 
 
 def run_on_ray(
@@ -146,7 +145,7 @@ def run_on_ray(
     workers: int | None = None,
 ) -> Iterator[dict[str, Any]]:
     """Build ``jobs`` (``builder._build_one``'s tuples) as Ray tasks of 1 CPU each; yields
-    each world's manifest entry as it finishes, after checking the shards are visible here.
+    each world's manifest entry as it finishes, once its shard is seen here.
 
     ``workers``: at most that many tasks at once (default: as many as the cluster's CPUs);
     without ``address`` and outside a running Ray session it also sizes the local instance.
@@ -160,7 +159,6 @@ def run_on_ray(
         out = Path(jobs[0][2]) if jobs else Path(".")
         todo = list(reversed(jobs))
         running: list[Any] = []
-        results: list[dict[str, Any]] = []
         limit = workers or len(jobs)
         try:
             while todo or running:
@@ -171,13 +169,13 @@ def run_on_ray(
                     running.append(task.remote(job, full_map, mtgnav.__version__))
                 done, running = ray.wait(running, num_returns=1)
                 result = ray.get(done[0])
-                results.append(result)
+                check_shard_visible(out, result)
                 yield result["entry"]
         except ray.exceptions.RayError as e:
+            raise _task_error(ray, e) from e
+        finally:  # after an error (none are left otherwise): finished shards stay for the rerun
             for ref in running:
                 ray.cancel(ref)
-            raise _task_error(ray, e) from e
-        _check_shards_visible(out, results)
     finally:
         if started:
             ray.shutdown()
