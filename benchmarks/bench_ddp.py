@@ -9,7 +9,8 @@ N spawned processes with one thread each, rendezvous over localhost (gloo), on a
 ``runs/bench_ddp/data`` once). A forward pre-hook on the model and the loop's ``on_step``
 callback split every measured step into *data* (from the end of one step to the next forward:
 the DataLoader's read, decode, distance field and collate, the copy to the device and the sensor
-augmentation) and *compute* (forward, loss, backward with DDP's all-reduce, optimiser). Samples
+augmentation; the dataset's items, read in the training process as ``num_workers=0`` does, are
+timed apart) and *compute* (forward, loss, backward with DDP's all-reduce, optimiser). Samples
 per second count the global batch (N x ``--batch``) over the steps after ``--warmup``, less
 those that open an epoch (a new DataLoader, after the loop's epoch-end checkpoint).
 """
@@ -42,6 +43,27 @@ def ensure_data(root: Path) -> Path:
     cfg = DatasetConfig(campus=CampusConfig(size_m=(80.0, 80.0)), frames_per_world=24, seed=3)
     build_dataset(cfg, synth_specs(6, 3), root, workers=2, progress=False)
     return root
+
+
+class TimedDataset(torch.utils.data.Dataset):
+    """``dataset`` recording the (start, end) of every item it reads (num_workers=0: in the
+    training process, inside the step's data segment); its attributes pass through."""
+
+    def __init__(self, dataset: torch.utils.data.Dataset):
+        self.dataset = dataset
+        self.spans: list[tuple[float, float]] = []
+
+    def __len__(self) -> int:
+        return len(self.dataset)
+
+    def __getitem__(self, index: int):
+        t0 = time.perf_counter()
+        item = self.dataset[index]
+        self.spans.append((t0, time.perf_counter()))
+        return item
+
+    def __getattr__(self, name: str):
+        return getattr(self.__dict__["dataset"], name)
 
 
 def _rank(rank: int, world: int, port: int, args: dict, out: str) -> None:
@@ -81,7 +103,7 @@ def _rank(rank: int, world: int, port: int, args: dict, out: str) -> None:
         if step == 1:
             net.register_forward_pre_hook(lambda *_: forward_at.append(time.perf_counter()))
 
-    train_ds = MTGDataset(data, "all")
+    train_ds = TimedDataset(MTGDataset(data, "all"))
     train(cfg, datasets=(train_ds, val), on_step=on_step)
     per_epoch = -(-len(train_ds) // world) // args["batch"]
     # Step s (1-based) ends at step_at[s - 1]; from step 2 on it starts at forward_at[s - 2].
@@ -89,7 +111,9 @@ def _rank(rank: int, world: int, port: int, args: dict, out: str) -> None:
     kept = [s for s in range(args["warmup"] + 1, steps + 1) if (s - 1) % per_epoch]
     data_s = sum(forward_at[s - 2] - step_at[s - 2] for s in kept)
     compute_s = sum(step_at[s - 1] - forward_at[s - 2] for s in kept)
-    result = {"data_s": data_s, "compute_s": compute_s, "steps": len(kept)}
+    windows = [(step_at[s - 2], forward_at[s - 2]) for s in kept]
+    items_s = sum(b - a for a, b in train_ds.spans if any(lo <= a < hi for lo, hi in windows))
+    result = {"data_s": data_s, "items_s": items_s, "compute_s": compute_s, "steps": len(kept)}
     (Path(out) / f"rank{rank}.json").write_text(json.dumps(result))
 
 
@@ -106,12 +130,14 @@ def run(procs: int, args: dict) -> dict[str, float]:
         ranks = [json.loads((Path(out) / f"rank{r}.json").read_text()) for r in range(procs)]
     wall = max(r["data_s"] + r["compute_s"] for r in ranks)  # ranks wait for each other
     data = sum(r["data_s"] for r in ranks) / procs
+    items = sum(r["items_s"] for r in ranks) / procs
     compute = sum(r["compute_s"] for r in ranks) / procs
     steps = ranks[0]["steps"]
     return {
         "samples_per_s": procs * args["batch"] * steps / wall,
         "step_ms": 1000 * wall / steps,
         "data_share": data / (data + compute),
+        "items_share": items / (data + compute),
     }
 
 
@@ -139,7 +165,8 @@ def main() -> None:
         print(
             f"{procs} process(es): {r['samples_per_s']:7.1f} samples/s "
             f"(x{r['samples_per_s'] / base:.2f}), {r['step_ms']:7.1f} ms/step, "
-            f"data {100 * r['data_share']:4.1f}% of step time"
+            f"data {100 * r['data_share']:4.1f}% of step time (dataset items "
+            f"{100 * r['items_share']:4.1f}%, collate/copy/augmentation the rest)"
         )
     print(f"load average {os.getloadavg()[0]:.2f} after")
 
