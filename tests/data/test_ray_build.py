@@ -6,10 +6,11 @@ import sys
 
 import pytest
 
+import mtgnav
 from mtgnav.config import ConfigError
 from mtgnav.data.builder import area_specs, build_dataset, synth_specs
 from mtgnav.data.format import DatasetError, read_manifest
-from mtgnav.data.ray_build import check_shard_visible
+from mtgnav.data.ray_build import _ray_world, check_shard_visible
 from mtgnav.world.io import save_semantic_map
 from mtgnav.world.procedural import generate_campus
 
@@ -92,3 +93,12 @@ def test_a_shard_written_to_a_node_s_own_disk_is_named_with_the_node(tmp_path):
     (tmp_path / "worlds").mkdir()
     (tmp_path / "worlds" / "campus-0003.h5").write_bytes(b"x" * 1234)
     check_shard_visible(tmp_path, {"entry": entry, "node": "n7"})
+
+
+def test_a_node_with_another_mtgnav_version_builds_nothing(tmp_path):
+    out = tmp_path / "ds"
+    job = (synth_specs(1, 0)[0], {}, str(out), "settings-id")
+    expected = rf"runs mtgnav {mtgnav.__version__}, the driver 0\.0\.9"
+    with pytest.raises(DatasetError, match=expected):
+        _ray_world(job, None, "0.0.9")  # the task's body, as a node would run it
+    assert not out.exists()
