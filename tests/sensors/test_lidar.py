@@ -1,7 +1,10 @@
 """The simulated VLP-16 on hand-made scenes whose ranges follow from plain geometry."""
 
+import json
+
 import numpy as np
 import pytest
+from lidar_golden import GOLDEN, golden_scans
 
 from mtgnav.config import ConfigError
 from mtgnav.sensors.lidar import Lidar, LidarConfig
@@ -279,3 +282,8 @@ def test_lidar_config_rejects_bad_values(kwargs):
 def test_sensor_spec_rejects_bad_beams_and_ranges(kwargs):
     with pytest.raises(ConfigError, match="SensorSpec"):
         SensorSpec(**kwargs)
+
+
+def test_scans_are_byte_identical_to_the_golden():
+    # Datasets are built from these scans: a faster simulator must not change one bit.
+    assert golden_scans() == json.loads(GOLDEN.read_text())
