@@ -12,12 +12,19 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage
 
 from mtgnav.config import ConfigError
 from mtgnav.sensors.scan import Observation
 from mtgnav.spec import SensorSpec
 from mtgnav.world.localgrid import LocalGridConfig
+
+
+def _ndimage():
+    """``scipy.ndimage``, imported on first use: a process that only plans never loads it
+    (tens of MB of resident memory)."""
+    from scipy import ndimage
+
+    return ndimage
 
 
 def _peer_grid() -> LocalGridConfig:
@@ -181,7 +188,7 @@ def local_ground(points: np.ndarray, cfg: PerceptionConfig, mount_height: float)
     zmin = np.full(h * w, np.inf)
     np.minimum.at(zmin, flat[keep], pts[keep, 2])
     win = max(1, int(round(cfg.ground_window / grid.resolution))) | 1
-    low = ndimage.minimum_filter(zmin.reshape(h, w), size=win, mode="constant", cval=np.inf)
+    low = _ndimage().minimum_filter(zmin.reshape(h, w), size=win, mode="constant", cval=np.inf)
     supported = np.isfinite(low)
     return LocalGround(np.where(supported, low, g0), supported, flat, inside, keep)
 
@@ -211,7 +218,7 @@ def build_obstacle_grid(
     tall = (dz > cfg.step_height) & (dz < cfg.max_height)
     obstacle = np.bincount(flat[tall], minlength=h * w).reshape(h, w) >= cfg.min_points
     gx, gy = np.gradient(ground, grid.resolution)  # rows are x, columns y
-    steep = (np.hypot(gx, gy) > cfg.max_slope) & ndimage.binary_erosion(
+    steep = (np.hypot(gx, gy) > cfg.max_slope) & _ndimage().binary_erosion(
         supported, np.ones((3, 3), bool), border_value=0
     )
     observed = np.bincount(flat, minlength=h * w).reshape(h, w) > 0
@@ -222,4 +229,4 @@ def obstacle_clearance(blocked: np.ndarray, resolution: float) -> np.ndarray:
     """(H, W) distance [m] from each cell centre to the nearest blocked cell (inf if none)."""
     if not blocked.any():
         return np.full(blocked.shape, np.inf)
-    return ndimage.distance_transform_edt(~blocked) * resolution
+    return _ndimage().distance_transform_edt(~blocked) * resolution

@@ -19,6 +19,7 @@ readings, and assembles the ``Observation`` the model was trained with:
 from __future__ import annotations
 
 import os
+import time
 from collections import deque
 from dataclasses import dataclass
 
@@ -62,12 +63,15 @@ class HistoryConfig:
 
 @dataclass
 class Sensed:
-    """An observation and what its input said: warnings of its clouds, few returns."""
+    """An observation and what its input said: warnings of its clouds, few returns, and the
+    (wall, CPU) time [ms] its clouds took to bin (the newest one's in streaming: each cloud is
+    binned once, on arrival)."""
 
     observation: Observation
     stamp: float | None = None
     warnings: tuple[str, ...] = ()
     low_returns: bool = False
+    binning_ms: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass
@@ -75,6 +79,14 @@ class _Entry:
     scan: Scan
     warnings: tuple[str, ...]
     low_returns: bool
+    binning_ms: tuple[float, float] = (0.0, 0.0)
+
+
+def _timed_bin(cloud, sensor: SensorSpec, stamp: float, cfg: CloudConfig):
+    """``cloud_to_scan`` and its (wall, CPU) time [ms]."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    binned = cloud_to_scan(cloud, sensor, stamp, cfg)
+    return binned, (1e3 * (time.perf_counter() - wall), 1e3 * (time.process_time() - cpu))
 
 
 def _stamp(value: float, what: str) -> float:
@@ -124,8 +136,8 @@ class ScanHistory:
                 )
             entry = _Entry(cloud, (), False)
         else:
-            binned = cloud_to_scan(cloud, self.sensor, stamp, self.cloud)
-            entry = _Entry(binned.scan, binned.warnings, binned.low_returns)
+            binned, took = _timed_bin(cloud, self.sensor, stamp, self.cloud)
+            entry = _Entry(binned.scan, binned.warnings, binned.low_returns, took)
         self._scans.append((stamp, entry))
         span = (self.sensor.n_scans - 1) * self.sensor.scan_period + self.tolerance + self.cfg.keep
         while self._scans[0][0] < stamp - span:
@@ -218,7 +230,8 @@ class ScanHistory:
             self._geometry,
         ).validate(self.sensor.n_scans, self.sensor.n_velocities)
         warnings = tuple(dict.fromkeys(w for e in entries for w in e.warnings))
-        return Sensed(obs, t0, warnings, any(e.low_returns for e in entries))
+        low = any(e.low_returns for e in entries)
+        return Sensed(obs, t0, warnings, low, entries[-1].binning_ms)
 
 
 def sensed_from_clouds(
@@ -238,9 +251,12 @@ def sensed_from_clouds(
     if not 1 <= len(clouds) <= s:
         raise HistoryError("too_short", f"give 1 to {s} clouds (oldest first), got {len(clouds)}")
     binned = []
+    took = np.zeros(2)
     for c in clouds:
         try:
-            binned.append(cloud_to_scan(c, sensor, 0.0, cloud))
+            b, t = _timed_bin(c, sensor, 0.0, cloud)
+            binned.append(b)
+            took += t
         except PointCloudError as e:  # name the file, as every CLI error does
             if isinstance(c, (str, os.PathLike)) and not str(e).startswith(os.fspath(c)):
                 raise PointCloudError(f"{os.fspath(c)}: {e}") from e
@@ -260,4 +276,5 @@ def sensed_from_clouds(
         vel,
         sensor.geometry(),
     ).validate(s, sensor.n_velocities)
-    return Sensed(obs, None, tuple(dict.fromkeys(warnings)), any(b.low_returns for b in binned))
+    low = any(b.low_returns for b in binned)
+    return Sensed(obs, None, tuple(dict.fromkeys(warnings)), low, (float(took[0]), float(took[1])))

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -36,7 +37,7 @@ from mtgnav.generators.api import (
     make_generator,
 )
 from mtgnav.planning.history import HistoryConfig, ScanHistory, Sensed, sensed_from_clouds
-from mtgnav.planning.safety import SafetyConfig, path_clearance, truncate_paths, visible_obstacles
+from mtgnav.planning.safety import SafetyCheck, SafetyConfig, truncate_paths
 from mtgnav.sensors.pointcloud import CloudConfig
 from mtgnav.sensors.scan import Observation, ObservationError
 from mtgnav.spec import SensorSpec, TaskSpec
@@ -96,6 +97,12 @@ class Plan:
         low_confidence: the scans had too few returns to trust the paths.
         generator: the generator's name.
         stamp: time of the newest scan [s], when known.
+        timings_ms: wall time [ms] of the stages: "binning" (the clouds of this plan: the
+            newest scan's, binned when it arrived, in streaming; all of them in
+            ``plan_clouds``; 0 for an observation), "history" (the observation assembled and
+            checked), "model", "safety" (obstacles and path check), "choice", and "total"
+            (binning plus the whole ``plan`` call).
+        cpu_ms: the same stages in process CPU time [ms].
     """
 
     trajectories: np.ndarray
@@ -112,6 +119,8 @@ class Plan:
     low_confidence: bool
     generator: str
     stamp: float | None = None
+    timings_ms: dict[str, float] = field(default_factory=dict)
+    cpu_ms: dict[str, float] = field(default_factory=dict)
 
     @property
     def chosen_path(self) -> np.ndarray | None:
@@ -148,8 +157,31 @@ class Plan:
             "low_confidence": self.low_confidence,
             "warnings": list(self.warnings),
             "truncated": bool(not np.array_equal(self.trajectories, self.raw_trajectories)),
+            "timings_ms": {k: round(float(v), 4) for k, v in self.timings_ms.items()},
+            "cpu_ms": {k: round(float(v), 4) for k, v in self.cpu_ms.items()},
             "paths": paths,
         }
+
+
+class _StageClock:
+    """Wall and CPU time [ms] of consecutive stages of one plan."""
+
+    def __init__(self, binning: tuple[float, float]) -> None:
+        self.wall: dict[str, float] = {"binning": binning[0]}
+        self.cpu: dict[str, float] = {"binning": binning[1]}
+        self.start = self.last = (time.perf_counter(), time.process_time())
+
+    def lap(self, stage: str) -> None:
+        now = (time.perf_counter(), time.process_time())
+        self.wall[stage] = 1e3 * (now[0] - self.last[0])
+        self.cpu[stage] = 1e3 * (now[1] - self.last[1])
+        self.last = now
+
+    def totals(self) -> tuple[dict[str, float], dict[str, float]]:
+        """(wall, cpu) stage dicts, with "total": binning plus the whole call."""
+        self.wall["total"] = self.wall["binning"] + 1e3 * (self.last[0] - self.start[0])
+        self.cpu["total"] = self.cpu["binning"] + 1e3 * (self.last[1] - self.start[1])
+        return self.wall, self.cpu
 
 
 def choose_path(
@@ -246,6 +278,8 @@ class Planner:
                 f"spec gives {self.sensor.geometry().shape} (or other beam directions)"
             )
         self.history = ScanHistory(self.sensor, self.config.history, self.config.cloud)
+        self._geometry = self.sensor.geometry()
+        self._safety = SafetyCheck(self.sensor, self.config.safety)
 
     @classmethod
     def from_pretrained(cls, name: str, *, backend: str = "torch", **kwargs) -> Planner:
@@ -302,12 +336,14 @@ class Planner:
         ``obs_or_history``: an ``Observation``, a ``ScanHistory``, or None for this planner's
         own history (``now`` [s] judges its staleness). ``goal``: (x, y) [m] robot frame.
         """
+        clock = _StageClock((0.0, 0.0))
         sensed = self._sensed(obs_or_history, now)
+        clock.wall["binning"], clock.cpu["binning"] = sensed.binning_ms
         obs = sensed.observation
-        if not obs.geometry.same_as(self.sensor.geometry()):
+        if not obs.geometry.same_as(self._geometry):
             raise ObservationError(
                 f"the observation's beam layout {obs.geometry.shape} differs from the sensor "
-                f"spec's {self.sensor.geometry().shape} (or its beam directions do)"
+                f"spec's {self._geometry.shape} (or its beam directions do)"
             )
         obs.validate(self.sensor.n_scans, self.sensor.n_velocities)
         goal_xy = None
@@ -315,16 +351,19 @@ class Planner:
             goal_xy = np.asarray(goal, dtype=np.float64).reshape(-1)
             if goal_xy.shape != (2,) or not np.all(np.isfinite(goal_xy)):
                 raise PlanningError(f"goal must be a finite (x, y) in metres, got {goal!r}")
+        clock.lap("history")
         out = self.generator.generate(obs)
         raw = out.trajectories
-        obstacles = visible_obstacles(obs, self.sensor, self.config.safety)
-        clear, length, _ = path_clearance(
-            raw, obstacles, self.task.robot_radius, self.config.safety.step
-        )
+        clock.lap("model")
+        self._safety.obstacles(obs)
+        clear, length = self._safety.clearance(raw, self.task.robot_radius)
         blocked = clear < length - 1e-9
+        clock.lap("safety")
         trajs = truncate_paths(raw, clear) if self.config.truncate_blocked else raw.copy()
         status, chosen = choose_path(raw, out.confidence, blocked, goal_xy, self.config)
         nxt = None if chosen is None else next_waypoint(trajs[chosen], self.config.lookahead)
+        clock.lap("choice")
+        wall_ms, cpu_ms = clock.totals()
         return Plan(
             trajectories=trajs,
             raw_trajectories=raw,
@@ -340,6 +379,8 @@ class Planner:
             low_confidence=sensed.low_returns,
             generator=self.generator.name,
             stamp=sensed.stamp,
+            timings_ms=wall_ms,
+            cpu_ms=cpu_ms,
         )
 
     def plan_clouds(self, clouds: list, velocity=(0.0, 0.0), goal=None) -> Plan:

@@ -19,12 +19,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from mtgnav.config import ConfigError
-from mtgnav.generators.perception import PerceptionConfig, local_ground, scan_points
+from mtgnav.generators.perception import PerceptionConfig, past_poses
+from mtgnav.planning import _kernels
 from mtgnav.sensors.scan import Observation
-from mtgnav.spec import SensorSpec, TaskSpec
+from mtgnav.spec import LidarGeometry, SensorSpec, TaskSpec
 from mtgnav.world.localgrid import LocalGridConfig
 
 
@@ -77,23 +77,92 @@ class SafetyConfig:
         )
 
 
+class SafetyCheck:
+    """The safety check of one sensor and ``SafetyConfig``, compiled (``planning._kernels``), with
+    buffers allocated once and reused by every call: what a planner runs each cycle.
+
+    ``obstacles(obs)`` finds the visible obstacles of an observation (module docstring);
+    ``clearance(trajs, radius)`` checks paths against the last ones found, bucketed on the
+    obstacle grid (``resolution`` cells): each path sample is tested against the obstacle
+    points of the cells its disc's bounding box touches, one cell more on each side, exactly
+    as a nearest-neighbour search would (the distance itself, no rounding to cells).
+    """
+
+    def __init__(self, sensor: SensorSpec, cfg: SafetyConfig | None = None) -> None:
+        self.sensor = sensor
+        self.cfg = cfg or SafetyConfig()
+        self._pcfg = self.cfg.perception()
+        grid = self._pcfg.grid
+        h, w = grid.shape
+        self._grid = np.array([grid.x_range[0], grid.y_range[0], grid.resolution, h, w], float)
+        window = max(1, int(round(self._pcfg.ground_window / grid.resolution))) | 1
+        p = self._pcfg
+        self._params = np.array(
+            [p.min_range, p.ground_radius, p.ground_percentile, sensor.mount_height,
+             p.max_height, self.cfg.obstacle_height, self.cfg.min_points, window],
+            float,
+        )  # fmt: skip
+        self._zmin = np.full(h * w, np.inf)
+        self._row_min = np.full(h * w, np.inf)
+        self._counts = np.zeros(h * w, np.int64)
+        self._hist = np.zeros(4096, np.int64)
+        self._buckets = _Buckets()
+        self._geometry: LidarGeometry | None = None
+        self._size = -1
+        self._n = 0
+
+    def _fit(self, obs: Observation) -> None:
+        g = obs.geometry
+        if self._geometry is None or not (
+            np.array_equal(g.elevations, self._geometry.elevations)
+            and np.array_equal(g.azimuths, self._geometry.azimuths)
+        ):
+            self._geometry = g
+            self._dirs = np.ascontiguousarray(g.directions().reshape(-1, 3).T)  # (3, R W)
+        size = obs.ranges.size
+        if size > self._size:
+            self._size = size
+            self._pts = np.empty((size, 3))
+            self._zbuf = np.empty(size)
+            self._flat = np.empty(size, np.int64)
+            self._out = np.empty((size, 2))
+
+    def obstacles(self, obs: Observation) -> np.ndarray:
+        """Robot-frame positions (M, 2) [m] of the obstacle returns of ``obs``: a view of a
+        buffer, overwritten by the next call."""
+        self._fit(obs)
+        n_scans = obs.ranges.shape[0]
+        times = -(n_scans - 1 - np.arange(n_scans)) * self.sensor.scan_period
+        poses = past_poses(
+            obs.velocities, times, self.sensor.velocity_period, self._pcfg.integration_step
+        )
+        frames = np.column_stack(
+            [poses[:, 0], poses[:, 1], np.cos(poses[:, 2]), np.sin(poses[:, 2])]
+        )
+        ranges = obs.ranges.reshape(n_scans, -1)
+        self._n = _kernels.visible_obstacles(
+            ranges, self._dirs, frames, self._params, self._grid, self._pts, self._zbuf,
+            self._flat, self._zmin, self._row_min, self._counts, self._hist, self._out,
+        )  # fmt: skip
+        return self._out[: self._n]
+
+    def clearance(
+        self, trajs: np.ndarray, radius: float, step: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """clear_length (K,) and path_length (K,) [m] of paths (K, T, 2) against the obstacles
+        of the last ``obstacles`` call (``path_clearance``'s)."""
+        step = self.cfg.step if step is None else step
+        obstacles = self._out[: self._n]
+        clear, total, _ = _clearance(trajs, obstacles, radius, step, True, self._buckets)
+        return clear, total
+
+
 def visible_obstacles(
     obs: Observation, sensor: SensorSpec, cfg: SafetyConfig | None = None
 ) -> np.ndarray:
     """Robot-frame positions (M, 2) [m] of the obstacle returns of ``obs``; see the module
     docstring for what counts."""
-    cfg = cfg or SafetyConfig()
-    pcfg = cfg.perception()
-    points = scan_points(obs, sensor, pcfg)  # (N, 3) sensor frame, all scans
-    if len(points) == 0:
-        return np.zeros((0, 2))
-    lg = local_ground(points, pcfg, sensor.mount_height)  # the obstacle grid's ground
-    flat = lg.flat
-    dz = points[:, 2] - lg.ground.ravel()[flat]
-    tall = lg.inside & (dz > cfg.obstacle_height) & (dz < cfg.max_height)
-    counts = np.bincount(flat[tall], minlength=lg.ground.size)
-    tall &= counts[flat] >= cfg.min_points
-    return points[np.flatnonzero(tall), :2]
+    return SafetyCheck(sensor, cfg).obstacles(obs).copy()
 
 
 def _samples(trajs: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -111,23 +180,63 @@ def _samples(trajs: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray, np
     return pts.reshape(len(p), -1, 2), w, start
 
 
-def _candidates(obstacles: np.ndarray, pts: np.ndarray, radius: float) -> np.ndarray:
-    """The obstacles (M', 2) among ``obstacles`` (M, 2) that may lie within ``radius`` > 0 of a
-    sample of ``pts`` (P, 2) [m]: those in or next to a square cell (side at least 2 radius)
-    holding a sample. Every obstacle that does lies within half a cell of a sample in x and in
-    y, so it is kept; a KD-tree of the few kept ones answers as one of all would."""
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    side = max(2.0 * radius, float((hi - lo).max()) / 1024)  # at most ~1026 x 1026 cells
-    lo = lo - side
-    shape = np.floor((hi + side - lo) / side).astype(np.int64) + 3  # a free cell on each side
-    occupied = np.zeros(shape, bool)
-    i, j = (np.floor((pts - lo) / side).astype(np.int64) + 1).T
-    for di in (-1, 0, 1):
-        for dj in (-1, 0, 1):
-            occupied[i + di, j + dj] = True
-    ci, cj = (np.floor((obstacles[:, k] - lo[k]) / side).astype(np.int64) + 1 for k in (0, 1))
-    on = np.flatnonzero((ci >= 0) & (ci < shape[0]) & (cj >= 0) & (cj < shape[1]))
-    return obstacles[on[occupied[ci[on], cj[on]]]]
+class _Buckets:
+    """Obstacle points sorted by the cells of a grid around the paths (``_kernels.bucket``),
+    in buffers that grow on demand and are reused."""
+
+    def __init__(self) -> None:
+        self.start = np.zeros(0, np.int64)
+        self.order = np.zeros(0, np.int64)
+
+    def fill(self, obstacles: np.ndarray, trajs: np.ndarray, radius: float) -> np.ndarray:
+        """Bucket ``obstacles`` (M, 2) on a grid over the box of the paths (K, T, 2) and the
+        origin grown by ``radius`` (cells at least a radius wide, at most ~1024 x 1024 of
+        them): obstacles off it are farther than the radius from every path sample. Returns
+        the grid (x0, y0, cell side, H, W)."""
+        ends = trajs.reshape(-1, 2)
+        ends = ends[np.isfinite(ends).all(axis=1)]
+        pad = 1.001 * radius + 1e-6  # a hair more than the radius: no rounding drops one
+        lo = np.minimum(ends.min(axis=0, initial=0.0), 0.0) - pad
+        hi = np.maximum(ends.max(axis=0, initial=0.0), 0.0) + pad
+        side = max(radius, float((hi - lo).max()) / 1024)
+        h, w = (np.floor((hi - lo) / side).astype(np.int64) + 1).tolist()
+        if h * w + 1 > len(self.start):
+            self.start = np.empty(h * w + 1, np.int64)
+        if len(obstacles) > len(self.order):
+            self.order = np.empty(max(len(obstacles), 2 * len(self.order)), np.int64)
+        grid = np.array([lo[0], lo[1], side, h, w], float)
+        _kernels.bucket(obstacles, len(obstacles), grid, self.start, self.order)
+        return grid
+
+
+def _clearance(
+    trajs: np.ndarray,
+    obstacles: np.ndarray,
+    radius: float,
+    step: float,
+    first_only: bool,
+    buckets: _Buckets,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``path_clearance`` of paths (K, T, 2) against obstacles (M, 2) float64 (C order), with
+    ``buckets`` for its buffers; the collision share is 0 with ``first_only`` (only each
+    path's first hit is looked for)."""
+    trajs = np.asarray(trajs, dtype=np.float64)
+    pts, w, start = _samples(trajs, step)
+    total = w.sum(axis=1)
+    if len(obstacles) == 0 or not radius > 0:  # no sample can be closer than radius to one
+        return total.copy(), total, np.zeros(len(trajs))
+    grid = buckets.fill(obstacles, trajs, float(radius))
+    hit = np.empty(w.shape, bool)
+    _kernels.hits(
+        pts, obstacles, grid, buckets.start, buckets.order, float(radius), first_only, hit
+    )
+    any_hit = hit.any(axis=1)
+    first = np.argmax(hit, axis=1)
+    clear = np.where(any_hit, start[np.arange(len(trajs)), first], total)
+    if first_only:
+        return clear, total, np.zeros(len(trajs))
+    share = np.divide((w * hit).sum(axis=1), total, out=np.zeros(len(trajs)), where=total > 0)
+    return clear, total, share
 
 
 def path_clearance(
@@ -147,23 +256,8 @@ def path_clearance(
         path_length (K,) [m].
         collision_share (K,): share of the path's length that collides.
     """
-    trajs = np.asarray(trajs, dtype=np.float64)
-    pts, w, start = _samples(trajs, step)
-    total = w.sum(axis=1)
-    obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 2)
-    pts = pts.reshape(-1, 2)
-    finite = np.isfinite(pts).all(axis=1)
-    if len(obstacles) and radius > 0 and finite.any():
-        obstacles = _candidates(obstacles, pts[finite], radius)
-    if len(obstacles) == 0 or not radius > 0:  # no sample can be closer than radius to one
-        return total.copy(), total, np.zeros(len(trajs))
-    dist, _ = cKDTree(obstacles).query(pts, distance_upper_bound=radius)
-    hit = (dist < radius).reshape(w.shape)
-    any_hit = hit.any(axis=1)
-    first = np.argmax(hit, axis=1)
-    clear = np.where(any_hit, start[np.arange(len(trajs)), first], total)
-    share = np.divide((w * hit).sum(axis=1), total, out=np.zeros(len(trajs)), where=total > 0)
-    return clear, total, share
+    obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 2)
+    return _clearance(trajs, obstacles, radius, step, False, _Buckets())
 
 
 def truncate_paths(trajs: np.ndarray, clear_length: np.ndarray) -> np.ndarray:

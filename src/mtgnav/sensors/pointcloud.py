@@ -38,6 +38,7 @@ A cloud is binned onto the organised range image of a ``SensorSpec`` (its rings 
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -45,6 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mtgnav.config import ConfigError
+from mtgnav.sensors import _binning
 from mtgnav.sensors.scan import ObservationError, Scan
 from mtgnav.spec import SensorSpec
 
@@ -283,32 +285,95 @@ def nearest_per_cell(
     return cells, first[cells]
 
 
-def _check_coordinates(xyz: np.ndarray, cfg: CloudConfig) -> np.ndarray:
-    """Mask (N,) of usable points; raises on infinite, absurd or no finite coordinates."""
-    n = len(xyz)
-    if n == 0:
-        raise PointCloudError("the cloud is empty (0 points)")
-    if np.isinf(xyz).any():
+def _check_counts(
+    n: int, n_inf: int, n_finite: int, n_nonzero: int, biggest: float, cfg: CloudConfig
+) -> None:
+    """Raise on infinite, absurd or no usable coordinates (counts from ``usable_points``)."""
+    if n_inf:
         raise PointCloudError(
-            f"the cloud has {int(np.isinf(xyz).any(axis=1).sum())} point(s) with infinite "
-            "coordinates; drivers mark beams without a return with NaN, which is dropped"
+            f"the cloud has {n_inf} point(s) with infinite coordinates; drivers mark beams "
+            "without a return with NaN, which is dropped"
         )
-    # Largest |coordinate| per point (N,), NaN where any coordinate is (no infinities here):
-    # per-column ufuncs, much faster than reductions along a 3-wide axis.
-    extent = np.maximum(np.maximum(np.abs(xyz[:, 0]), np.abs(xyz[:, 1])), np.abs(xyz[:, 2]))
-    finite = ~np.isnan(extent)
-    if not finite.any():
+    if not n_finite:
         raise PointCloudError(f"all {n} points of the cloud are NaN (no returns)")
-    biggest = float(np.fmax.reduce(extent))
     if biggest > cfg.max_coordinate:
         raise PointCloudError(
             f"the cloud has a coordinate of {biggest:.3g} m, beyond max_coordinate "
             f"{cfg.max_coordinate:g} m (millimetres instead of metres?)"
         )
-    nonzero = extent > 0  # False at NaN
-    if not nonzero.any():
-        raise PointCloudError(f"all {int(finite.sum())} finite points lie at the origin (all zero)")
-    return nonzero
+    if not n_nonzero:
+        raise PointCloudError(f"all {n_finite} finite points lie at the origin (all zero)")
+
+
+class _Workspace(threading.local):
+    """Per-thread buffers of ``cloud_to_scan``, grown on demand and reused by every call."""
+
+    def __init__(self) -> None:
+        self.points = self.cells = -1
+
+    def fit(self, n_points: int, n_cells: int) -> _Workspace:
+        if n_points > self.points:
+            self.points = max(n_points, 2 * self.points)
+            self.src = np.empty(self.points, np.int64)
+            self.rng = np.empty(self.points, np.float64)
+            self.ring = np.empty(self.points, np.int64)
+            self.ground = np.empty(self.points, np.float64)
+        if n_cells != self.cells:
+            self.cells = n_cells
+            self.best = np.empty(n_cells, np.float64)
+            self.pick = np.empty(n_cells, np.int64)
+        return self
+
+
+_WORKSPACE = _Workspace()
+_NO_INTENSITY = np.zeros(0, np.float64)
+
+
+def _workspace(n_points: int, n_cells: int) -> _Workspace:
+    return _WORKSPACE.fit(n_points, n_cells)
+
+
+def _infer_cloud_rings(
+    xyz: np.ndarray,
+    src: np.ndarray,
+    rng: np.ndarray,
+    out: np.ndarray,
+    sensor: SensorSpec,
+    cfg: CloudConfig,
+) -> np.ndarray:
+    """Ring (n,) int64 of the in-range points ``src`` (n,) at ranges ``rng`` from their
+    elevations, -1 off every ring; raises when too many far points are off-ring (another beam
+    layout). Compiled (``_binning.infer_rings``) unless the tolerance varies with range or the
+    rings' tolerance bands overlap."""
+    elevations = sensor.geometry().elevations
+    tol = np.deg2rad(cfg.ring_tolerance_deg)
+    gaps = np.diff(elevations)
+    if cfg.beam_offset or (len(gaps) and 2 * tol >= gaps.min()):
+        x, y, z = (xyz[src, i] for i in range(3))
+        elevation = np.arctan2(z, np.hypot(x, y))
+        tol = ring_tolerance(rng, cfg) if cfg.beam_offset else tol
+        ring, on_ring = infer_rings(elevation, elevations, tol)
+        out[:] = np.where(on_ring, ring, -1)
+        far = rng >= _SHARE_MIN_RANGE
+        n_far, n_far_off = int(far.sum()), int((~on_ring[far]).sum())
+    else:
+        bounds = np.tan(np.stack([elevations - tol, elevations + tol], axis=-1).ravel())
+        n_far, n_far_off = _binning.infer_rings(
+            xyz, src, rng, len(src), elevations, tol, bounds, _SHARE_MIN_RANGE, out
+        )
+    share = n_far_off / n_far if n_far else 0.0
+    if share > cfg.max_off_ring_share:
+        x, y, z = (xyz[src, i] for i in range(3))
+        lo, hi = np.rad2deg(np.percentile(np.arctan2(z, np.hypot(x, y)), [1, 99]))
+        raise PointCloudError(
+            f"{share:.0%} of the cloud's returns beyond {_SHARE_MIN_RANGE:g} m lie more than "
+            f"{cfg.ring_tolerance_deg:g} deg from every ring of the sensor spec "
+            f"({sensor.n_rings} rings, {sensor.elevation_min_deg:g} to "
+            f"{sensor.elevation_max_deg:g} deg); the cloud's elevations span {lo:.1f} to "
+            f"{hi:.1f} deg: another beam layout (more rings, another vertical field of view) "
+            "or a tilted sensor"
+        )
+    return out
 
 
 def _rings_from_field(
@@ -351,67 +416,51 @@ def cloud_to_scan(
     docstring for the rules. Raises PointCloudError naming what does not fit."""
     cfg = cfg or CloudConfig()
     cols = as_points(cloud)
-    n_points = len(cols.xyz)
-    # One contiguous array (N,) per coordinate, indexed by cloud point: far faster than
-    # masking and reducing (N, 3) arrays.
-    src = np.flatnonzero(_check_coordinates(cols.xyz, cfg))
-    x, y, z = (cols.xyz[src, i] for i in range(3))
-    rng = np.sqrt(x * x + y * y + z * z)
-    in_range = (rng >= sensor.min_range) & (rng <= sensor.max_range)
-    if not in_range.any():
+    xyz = cols.xyz
+    n_points = len(xyz)
+    if n_points == 0:
+        raise PointCloudError("the cloud is empty (0 points)")
+    ws = _workspace(n_points, sensor.n_rings * int(sensor.geometry().shape[1]))
+    src, rng = ws.src, ws.rng
+    n_in, n_inf, n_finite, n_nonzero, biggest = _binning.usable_points(
+        xyz, float(sensor.min_range), float(sensor.max_range), src, rng
+    )
+    _check_counts(n_points, n_inf, n_finite, n_nonzero, biggest, cfg)
+    if n_in == 0:
         raise PointCloudError(
-            f"none of the cloud's {len(src)} points lies between the sensor spec's min_range "
+            f"none of the cloud's {n_nonzero} points lies between the sensor spec's min_range "
             f"{sensor.min_range:g} m and max_range {sensor.max_range:g} m"
         )
-    src, rng, x, y, z = src[in_range], rng[in_range], x[in_range], y[in_range], z[in_range]
-    horizontal = np.hypot(x, y)
-    elevation = np.arctan2(z, horizontal)
+    src, rng = src[:n_in], rng[:n_in]
     geometry = sensor.geometry()
+    n_rings, n_cols = geometry.shape
     warnings: list[str] = []
 
     if cols.ring is not None:
+        x, y, z = (xyz[src, i] for i in range(3))
+        elevation = np.arctan2(z, np.hypot(x, y))
         ring, notes = _rings_from_field(cols.ring[src], elevation, sensor, cfg)
         warnings += notes
-        on_ring = ring >= 0
         ring_source = "field"
     else:
-        # With no beam offset the tolerance is the same for every point: arctan2(0, r) = 0.
-        tol = ring_tolerance(rng, cfg) if cfg.beam_offset else np.deg2rad(cfg.ring_tolerance_deg)
-        ring, on_ring = infer_rings(elevation, geometry.elevations, tol)
-        far = rng >= _SHARE_MIN_RANGE
-        share = float(1 - on_ring[far].mean()) if far.any() else 0.0
-        if share > cfg.max_off_ring_share:
-            lo, hi = np.rad2deg(np.percentile(elevation, [1, 99]))
-            raise PointCloudError(
-                f"{share:.0%} of the cloud's returns beyond {_SHARE_MIN_RANGE:g} m lie more than "
-                f"{cfg.ring_tolerance_deg:g} deg from every ring of the sensor spec "
-                f"({sensor.n_rings} rings, {sensor.elevation_min_deg:g} to "
-                f"{sensor.elevation_max_deg:g} deg); the cloud's elevations span {lo:.1f} to "
-                f"{hi:.1f} deg: another beam layout (more rings, another vertical field of view) "
-                "or a tilted sensor"
-            )
-        if not on_ring.all():
-            warnings.append(f"off_ring: {int((~on_ring).sum())} points off every ring dropped")
+        ring = _infer_cloud_rings(xyz, src, rng, ws.ring[:n_in], sensor, cfg)
+        n_off = int((ring < 0).sum())
+        if n_off:
+            warnings.append(f"off_ring: {n_off} points off every ring dropped")
         ring_source = "elevation"
 
-    azimuth = np.arctan2(y, x)
-    res = np.deg2rad(sensor.azimuth_resolution_deg)
-    col = np.floor((azimuth + np.deg2rad(sensor.hfov_deg) / 2) / res).astype(np.int64)
-    n_rings, n_cols = geometry.shape
-    if sensor.hfov_deg >= 360:
-        col %= n_cols
-    use = np.flatnonzero(on_ring & (col >= 0) & (col < n_cols))
-    flat, nearest = nearest_per_cell(ring[use] * n_cols + col[use], rng[use], n_rings * n_cols)
-    pick = use[nearest]
-
-    ranges = np.zeros(n_rings * n_cols, np.float32)
-    ranges[flat] = rng[pick]
-    intensity = np.zeros(n_rings * n_cols, np.uint8)
-    if cols.intensity is not None:
-        inten = cols.intensity[src[pick]]
-        intensity[flat] = np.clip(np.rint(np.nan_to_num(inten, nan=0.0)), 0, 255)
-    else:
-        intensity[flat] = cfg.missing_intensity
+    wrap = sensor.hfov_deg >= 360
+    half_fov = float(np.deg2rad(sensor.hfov_deg) / 2)
+    res = float(np.deg2rad(sensor.azimuth_resolution_deg))
+    _binning.bin_cells(xyz, src, rng, ring, n_in, half_fov, res, n_cols, wrap, ws.best, ws.pick)
+    ranges = np.empty(n_rings * n_cols, np.float32)
+    intensity = np.empty(n_rings * n_cols, np.uint8)
+    inten = cols.intensity if cols.intensity is not None else _NO_INTENSITY
+    n_returns, n_ground = _binning.fill_scan(
+        xyz, inten, src, rng, ws.best, ws.pick, cfg.missing_intensity, _GROUND_REACH,
+        float(-np.tan(np.deg2rad(3.0))), ranges, intensity, ws.ground,
+    )  # fmt: skip
+    if cols.intensity is None:
         warnings.append(
             f"intensity_missing: every return given intensity {cfg.missing_intensity}; the model "
             "cannot tell surfaces of one height apart"
@@ -423,9 +472,9 @@ def cloud_to_scan(
         float(stamp),
     )
 
-    mount = _mount_height(
-        horizontal[pick], z[pick], _GROUND_PERCENTILE, _GROUND_REACH, cfg.min_mount_points
-    )
+    mount = None
+    if n_ground >= max(cfg.min_mount_points, 1):
+        mount = float(-np.percentile(ws.ground[:n_ground], _GROUND_PERCENTILE))
     if mount is None:
         warnings.append("mount_height: too few downward returns to estimate the ground")
     else:
@@ -441,7 +490,6 @@ def cloud_to_scan(
             )
         if off > cfg.mount_warn:
             warnings.append(f"mount_height: {detail}")
-    n_returns = len(flat)
     low = n_returns < cfg.min_returns
     if low:
         warnings.append(f"few_returns: {n_returns} cells filled, fewer than {cfg.min_returns}")

@@ -17,10 +17,17 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-from scipy import ndimage
 
 from mtgnav.errors import MtgnavError
 from mtgnav.world.classes import NUM_CLASSES, Cls, traversable_lut
+
+
+def _ndimage():
+    """``scipy.ndimage``, imported on first use: a process that only plans never loads it
+    (tens of MB of resident memory)."""
+    from scipy import ndimage
+
+    return ndimage
 
 
 class MapError(MtgnavError, ValueError):
@@ -186,7 +193,7 @@ class SemanticMap:
         key = ("dist", profile)
         if key not in self._cache:
             trav = np.pad(self.traversable(profile), 1, constant_values=False)
-            d = ndimage.distance_transform_edt(trav)[1:-1, 1:-1] * self.resolution
+            d = _ndimage().distance_transform_edt(trav)[1:-1, 1:-1] * self.resolution
             self._cache[key] = d.astype(np.float32)
         return self._cache[key]
 
@@ -200,7 +207,7 @@ class SemanticMap:
         key = ("sdf", profile)
         if key not in self._cache:
             trav = self.traversable(profile)
-            inside = ndimage.distance_transform_edt(~trav) * self.resolution
+            inside = _ndimage().distance_transform_edt(~trav) * self.resolution
             self._cache[key] = (self.distance_field(profile) - inside).astype(np.float32)
         return self._cache[key]
 
@@ -255,5 +262,5 @@ def sample_field(m: SemanticMap, field_hw: np.ndarray, xy: np.ndarray, outside: 
     """Bilinearly sample a per-cell field (H, W) at map-frame points (..., 2) -> (...,)."""
     rc = m.frame.to_grid(xy) - 0.5  # cell centres sit at integer + 0.5
     flat = rc.reshape(-1, 2).T
-    vals = ndimage.map_coordinates(field_hw, flat, order=1, mode="constant", cval=outside)
+    vals = _ndimage().map_coordinates(field_hw, flat, order=1, mode="constant", cval=outside)
     return vals.reshape(rc.shape[:-1])

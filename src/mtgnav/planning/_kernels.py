@@ -1,0 +1,265 @@
+"""Compiled kernels of the safety check: the visible obstacles of an observation in one pass per
+stage over its returns, and path samples tested against obstacle points bucketed by grid cell.
+
+They compute what ``generators.perception`` (``scan_points``, ``local_ground``) and a KD-tree
+query compute, operation for operation in the same floating-point order, so the obstacles and
+the hits are the same; the one shortcut (sqrt(x^2 + y^2) for ``hypot`` in the ground radius
+test) defers to ``hypot`` within a relative 1e-9 of the radius.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_GUARD = 1e-9
+
+
+@njit(cache=True)
+def _select(a, n, k):
+    """Partially order a[:n] in place so that a[k] is its k-th smallest value (quickselect);
+    returns that value."""
+    lo, hi = 0, n - 1
+    while lo < hi:
+        pivot = a[(lo + hi) // 2]
+        i, j = lo, hi
+        while i <= j:
+            while a[i] < pivot:
+                i += 1
+            while a[j] > pivot:
+                j -= 1
+            if i <= j:
+                a[i], a[j] = a[j], a[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            break
+    return a[k]
+
+
+@njit(cache=True)
+def _ranked(a, n, k, hist):
+    """The k-th and (k + 1)-th smallest of a[:n] (k + 1 < n), by a histogram of a's range
+    (hist (B,) int64 workspace): only the values in the bins of those ranks are selected among,
+    so two passes over ``a`` and a few over a handful. a[:n] is reordered."""
+    lo, hi = a[0], a[0]
+    for i in range(n):
+        lo, hi = min(lo, a[i]), max(hi, a[i])
+    if lo == hi:
+        return lo, lo
+    n_bins = hist.shape[0]
+    scale = n_bins / (hi - lo)  # (x - lo) * scale rises with x: bins keep the values' order
+    hist[:] = 0
+    for i in range(n):
+        hist[min(np.int64((a[i] - lo) * scale), n_bins - 1)] += 1
+    below, first = 0, 0
+    while below + hist[first] <= k:
+        below += hist[first]
+        first += 1
+    last, upto = first, below + hist[first]
+    while upto <= k + 1:
+        last += 1
+        upto += hist[last]
+    m = 0
+    for i in range(n):  # gather the values of bins first..last at the front
+        b = min(np.int64((a[i] - lo) * scale), n_bins - 1)
+        if first <= b <= last:
+            a[m], a[i] = a[i], a[m]
+            m += 1
+    v0 = _select(a, m, k - below)
+    v1 = a[k - below + 1]
+    for i in range(k - below + 2, m):
+        v1 = min(v1, a[i])
+    return v0, v1
+
+
+@njit(cache=True)
+def percentile(a, n, q, hist):
+    """``np.percentile(a[:n], q)`` (method "linear", no NaN) by selection (``_ranked``);
+    reorders a[:n]."""
+    v = (n - 1) * (q / 100.0)
+    if v >= n - 1:
+        top = a[0]
+        for i in range(n):
+            top = max(top, a[i])
+        return top
+    prev = np.floor(v)
+    gamma = v - prev
+    lo, hi = _ranked(a, n, np.int64(prev), hist)
+    diff = hi - lo
+    if gamma >= 0.5:
+        return hi - diff * (1 - gamma)
+    return lo + diff * gamma
+
+
+@njit(cache=True)
+def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, zmin, row_min, counts,
+                      hist, out):  # fmt: skip
+    """Obstacle returns of range images (S, R W), written to ``out`` (M, 2); returns M.
+
+    dirs (3, R W) unit beam directions; poses (S, 4): x, y, cos yaw, sin yaw of each scan's
+    frame in the current one; params: (min_range, ground_radius, ground_percentile, mount
+    height, max_height, obstacle_height, min_points, window); grid: (x0, y0, resolution, H, W).
+    Workspaces: pts (N, 3), zbuf (N,), flat (N,) int64 for N >= S R W; zmin, row_min (H W,)
+    float64 all inf and counts (H W,) int64 all 0 on entry, and so again on return; hist (B,)
+    int64 (``percentile``).
+    """
+    min_range, radius, pct, mount, max_h, obst_h, min_points, window = params
+    x0, y0, res, gh, gw = grid
+    h, w = np.int64(gh), np.int64(gw)
+    n = 0
+    for s in range(ranges.shape[0]):
+        px, py, c, sn = poses[s, 0], poses[s, 1], poses[s, 2], poses[s, 3]
+        for b in range(ranges.shape[1]):
+            r = np.float64(ranges[s, b])
+            if r > min_range:
+                x = dirs[0, b] * r
+                y = dirs[1, b] * r
+                pts[n, 0] = px + c * x - sn * y
+                pts[n, 1] = py + sn * x + c * y
+                pts[n, 2] = dirs[2, b] * r
+                n += 1
+    if n == 0:
+        return 0
+    m = 0
+    for i in range(n):
+        x, y = pts[i, 0], pts[i, 1]
+        if abs(x) < radius and abs(y) < radius:
+            d = np.sqrt(x * x + y * y)
+            if abs(d - radius) <= _GUARD * radius:
+                d = np.hypot(x, y)
+            if d < radius:
+                zbuf[m] = pts[i, 2]
+                m += 1
+    if m == 0:
+        for i in range(n):
+            zbuf[i] = pts[i, 2]
+        m = n
+    g0 = percentile(zbuf, m, pct, hist)
+    r_lo, r_hi, c_lo, c_hi = h, -1, w, -1
+    for i in range(n):
+        rows = (pts[i, 0] - x0) / res
+        cols = (pts[i, 1] - y0) / res
+        if rows >= 0 and rows < h and cols >= 0 and cols < w:
+            ri, ci = np.int64(np.floor(rows)), np.int64(np.floor(cols))
+            f = ri * w + ci
+            flat[i] = f
+            r_lo, r_hi = min(r_lo, ri), max(r_hi, ri)
+            c_lo, c_hi = min(c_lo, ci), max(c_hi, ci)
+            z = pts[i, 2]
+            if z < g0 + max_h and z < zmin[f]:
+                zmin[f] = z
+        else:
+            flat[i] = -1
+    if r_hi < 0:
+        return 0
+    # Local ground: the minimum over window x window cells (inf beyond the grid), separably:
+    # over columns into row_min, then over rows; only the cells holding returns are needed.
+    half = np.int64(window) // 2
+    ra, rb = max(r_lo - half, 0), min(r_hi + half, h - 1)
+    for i in range(ra, rb + 1):
+        for j in range(c_lo, c_hi + 1):
+            v = np.inf
+            for jj in range(max(j - half, 0), min(j + half, w - 1) + 1):
+                v = min(v, zmin[i * w + jj])
+            row_min[i * w + j] = v
+    for i in range(n):
+        f = flat[i]
+        if f < 0:
+            continue
+        ri, ci = f // w, f % w
+        g = np.inf
+        for ii in range(max(ri - half, 0), min(ri + half, h - 1) + 1):
+            g = min(g, row_min[ii * w + ci])
+        if not np.isfinite(g):
+            g = g0
+        dz = pts[i, 2] - g
+        if dz > obst_h and dz < max_h:
+            counts[f] += 1
+        else:
+            flat[i] = -1  # not tall: off the obstacle list
+    m = 0
+    for i in range(n):
+        f = flat[i]
+        if f >= 0 and counts[f] >= min_points:
+            out[m, 0] = pts[i, 0]
+            out[m, 1] = pts[i, 1]
+            m += 1
+    for i in range(ra, rb + 1):
+        for j in range(max(c_lo - half, 0), min(c_hi + half, w - 1) + 1):
+            zmin[i * w + j] = np.inf
+            row_min[i * w + j] = np.inf
+            counts[i * w + j] = 0
+    return m
+
+
+@njit(cache=True)
+def bucket(points, n, grid, start, order):
+    """Sort the points[:n] (n, 2) by grid cell (grid: x0, y0, cell side, H, W), dropping those
+    off the grid: the points of cell f are points[order[start[f]:start[f + 1]]]. start
+    (H W + 1,) int64 and order (n,) int64 are overwritten."""
+    x0, y0, side, gh, gw = grid
+    h, w = np.int64(gh), np.int64(gw)
+    start[:] = 0
+    for i in range(n):
+        rows = (points[i, 0] - x0) / side
+        cols = (points[i, 1] - y0) / side
+        if rows >= 0 and rows < h and cols >= 0 and cols < w:
+            start[np.int64(rows) * w + np.int64(cols) + 1] += 1
+    for f in range(h * w):
+        start[f + 1] += start[f]
+    for i in range(n):  # start[f] walks from the first slot of cell f to the first of f + 1
+        rows = (points[i, 0] - x0) / side
+        cols = (points[i, 1] - y0) / side
+        if rows >= 0 and rows < h and cols >= 0 and cols < w:
+            f = np.int64(rows) * w + np.int64(cols)
+            order[start[f]] = i
+            start[f] += 1
+    for f in range(h * w, 0, -1):
+        start[f] = start[f - 1]
+    start[0] = 0
+
+
+@njit(cache=True)
+def hits(samples, points, grid, start, order, radius, first_only, hit):
+    """Which samples (K, M, 2) lie closer than ``radius`` to a bucketed point (``bucket``):
+    fills hit (K, M) bool; with ``first_only`` a path's samples after its first hit are left
+    False. A KD-tree query's test, sqrt(dx^2 + dy^2) < radius (and the squared distance below
+    radius^2, its pruning bound)."""
+    x0, y0, side, gh, gw = grid
+    h, w = np.int64(gh), np.int64(gw)
+    r2 = radius * radius
+    for k in range(samples.shape[0]):
+        for m in range(samples.shape[1]):
+            hit[k, m] = False
+        for m in range(samples.shape[1]):
+            px, py = samples[k, m, 0], samples[k, m, 1]
+            if not (np.isfinite(px) and np.isfinite(py)):
+                continue
+            # One cell more on each side than the disc's box needs: rounding at a cell edge.
+            ra = max(np.int64(np.floor((px - radius - x0) / side)) - 1, 0)
+            rb = min(np.int64(np.floor((px + radius - x0) / side)) + 1, h - 1)
+            ca = max(np.int64(np.floor((py - radius - y0) / side)) - 1, 0)
+            cb = min(np.int64(np.floor((py + radius - y0) / side)) + 1, w - 1)
+            found = False
+            for i in range(ra, rb + 1):
+                for f in range(i * w + ca, i * w + cb + 1):
+                    for q in range(start[f], start[f + 1]):
+                        p = order[q]
+                        dx = px - points[p, 0]
+                        dy = py - points[p, 1]
+                        d2 = dx * dx + dy * dy
+                        if d2 < r2 and np.sqrt(d2) < radius:
+                            found = True
+                            break
+                    if found:
+                        break
+                if found:
+                    break
+            hit[k, m] = found
+            if found and first_only:
+                break
