@@ -97,19 +97,16 @@ class Lidar:
         beams = (self.geometry.azimuths + yaw, self._tan, self._cos, self._sin)
         _cast(layers, blocks, grid, (x, y, sz), beams, sensor.max_range, cyl, scene.person_refl,
               dist, refl, cosi)  # fmt: skip
-        noisy = dist + rng.normal(0.0, cfg.range_noise_std, (r, w)) if cfg.range_noise_std else dist
-        keep = (dist > 0) & (noisy >= sensor.min_range) & (noisy <= sensor.max_range)
-        keep &= rng.random((r, w)) >= cfg.dropout
-        incidence = 1 - cfg.incidence_weight * (1 - cosi)
-        gain = incidence * (1 - cfg.range_falloff * dist / sensor.max_range)
-        inten = refl * gain + rng.normal(0.0, cfg.intensity_noise_std, (r, w))
-        inten = np.clip(np.rint(inten), 1, 255)
-        return Scan(
-            ranges=np.where(keep, noisy, 0).astype(np.float32),
-            intensity=np.where(keep, inten, 0).astype(np.uint8),
-            geometry=self.geometry,
-            stamp=stamp,
-        )
+        # The noise is drawn as before (same calls, same order), so a seed gives the same scan.
+        noise = rng.normal(0.0, cfg.range_noise_std, (r, w)) if cfg.range_noise_std else None
+        drop = rng.random((r, w))
+        inten_noise = rng.normal(0.0, cfg.intensity_noise_std, (r, w))
+        ranges = np.empty((r, w), dtype=np.float32)
+        intensity = np.empty((r, w), dtype=np.uint8)
+        gains = (cfg.dropout, cfg.incidence_weight, cfg.range_falloff)
+        _finish(dist, refl, cosi, noise if noise is not None else _NO_NOISE, drop, inten_noise,
+                (sensor.min_range, sensor.max_range), gains, ranges, intensity)  # fmt: skip
+        return Scan(ranges=ranges, intensity=intensity, geometry=self.geometry, stamp=stamp)
 
     @staticmethod
     def _cylinders(scene: Scene, people: np.ndarray | None) -> np.ndarray:
@@ -124,6 +121,47 @@ class Lidar:
             )
         zb = scene.ground_at(p[:, :2])
         return np.ascontiguousarray(np.column_stack([p[:, :3], zb, zb + p[:, 3]]))
+
+
+_NO_NOISE = np.zeros((0, 0))
+
+
+@njit(cache=True)
+def _finish(dist, refl, cosi, noise, drop, inten_noise, limits, gains, ranges, intensity):
+    """The error model on raycast images (R, W), in one pass: ranges (R, W) float32 [m, 0 = no
+    return] and intensity (R, W) uint8.
+
+    noise (R, W) float64 range noise, or (0, 0) for none; drop (R, W) uniform draws (a return
+    is lost below ``dropout``); inten_noise (R, W) float64. limits: (min_range, max_range) [m];
+    gains: (dropout, incidence_weight, range_falloff). Written out, operation for operation, as
+    the NumPy expressions it replaces (float32 where they were: NumPy casts a Python float to
+    an array's float32), so the bytes are the same; compiled without fastmath for that.
+    """
+    min_r, max_r = limits
+    dropout, incidence_weight, range_falloff = gains
+    one = np.float32(1.0)
+    w_inc, w_fall, max_r32 = (
+        np.float32(incidence_weight),
+        np.float32(range_falloff),
+        np.float32(max_r),
+    )
+    noisy_range = noise.shape[0] > 0
+    for i in range(dist.shape[0]):
+        for j in range(dist.shape[1]):
+            d = dist[i, j]
+            if noisy_range:
+                noisy = np.float64(d) + noise[i, j]
+                keep = d > 0 and noisy >= min_r and noisy <= max_r
+                value = np.float32(noisy)
+            else:
+                keep = d > 0 and d >= np.float32(min_r) and d <= np.float32(max_r)
+                value = d
+            keep = keep and drop[i, j] >= dropout
+            incidence = one - w_inc * (one - cosi[i, j])
+            gain = incidence * (one - w_fall * d / max_r32)
+            inten = np.rint(np.float64(refl[i, j] * gain) + inten_noise[i, j])
+            ranges[i, j] = value if keep else np.float32(0.0)
+            intensity[i, j] = np.uint8(min(max(inten, 1.0), 255.0)) if keep else np.uint8(0)
 
 
 @njit(parallel=True, cache=True, fastmath=True)
