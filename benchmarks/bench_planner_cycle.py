@@ -41,17 +41,20 @@ from bench_onnx import GOAL, VELOCITY, street_clouds  # noqa: E402
 
 XT16 = Path(__file__).parents[1] / "../shared/data/real_scans/hesai_xt16_1732848128093928016.pcd"
 STAGES = ("binning", "history", "model", "safety", "choice")
-_REF_SORT = np.random.default_rng(0).random(200_000)
-_REF_MAT = np.random.default_rng(1).random((192, 192))
+_REF: dict[str, np.ndarray] = {}  # the reference's inputs, made on first use
 
 
 def reference() -> None:
-    """The fixed reference workload: sort 200,000 floats and multiply 192 x 192 matrices 8
-    times (about 30 ms of one core of a 2020s x86 server)."""
-    np.sort(_REF_SORT)
-    m = _REF_MAT
-    for _ in range(8):
-        m = (_REF_MAT @ m) / 192.0
+    """The fixed reference workload: sort 1,500,000 floats and multiply 192 x 192 matrices 36
+    times (about 35 ms of one core of this 2-core development machine: the 5 ms goal of a
+    cycle is 0.15 of it)."""
+    if not _REF:
+        _REF["sort"] = np.random.default_rng(0).random(1_500_000)
+        _REF["mat"] = np.random.default_rng(1).random((192, 192))
+    np.sort(_REF["sort"])
+    m = _REF["mat"]
+    for _ in range(36):
+        m = (_REF["mat"] @ m) / 192.0
 
 
 def xt16_clouds(n: int = 8) -> list[np.ndarray]:

@@ -62,7 +62,7 @@ class LidarGeometry:
 
     def same_as(self, other: LidarGeometry, atol: float = 1e-6) -> bool:
         """True when both have the same shape and beam directions (within ``atol`` rad)."""
-        return (
+        return self is other or (
             self.shape == other.shape
             and np.allclose(self.elevations, other.elevations, atol=atol)
             and np.allclose(self.azimuths, other.azimuths, atol=atol)

@@ -14,7 +14,7 @@ from mtgnav.errors import MtgnavError
 from mtgnav.generators.api import Generated
 from mtgnav.planning import Plan, Planner, PlannerConfig, PlanningError
 from mtgnav.planning.planner import choose_path, next_waypoint
-from mtgnav.sensors.scan import ObservationError
+from mtgnav.sensors.scan import ObservationError, Scan
 from mtgnav.sensors.synthetic import box_observation
 from mtgnav.spec import SensorSpec
 
@@ -168,3 +168,17 @@ def test_planning_imports_no_torch_training_data_or_evaluation():
         "print(bad); assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_plans_report_their_stage_timings():
+    obs = box_observation([])
+    cloud = Scan(obs.ranges[-1], obs.intensity[-1], obs.geometry).points()
+    plan = Planner("straight").plan_clouds([cloud], goal=(10.0, 0.0))
+    stages = {"binning", "history", "model", "safety", "choice", "total"}
+    assert set(plan.timings_ms) == stages and set(plan.cpu_ms) == stages
+    assert plan.timings_ms["binning"] > 0  # plan_clouds binned the cloud
+    parts = sum(v for k, v in plan.timings_ms.items() if k != "total")
+    assert parts <= plan.timings_ms["total"] + 1e-6
+    data = json.loads(json.dumps(plan.to_json(), allow_nan=False))
+    assert set(data["timings_ms"]) == stages
+    assert Planner("straight").plan(box_observation([])).timings_ms["binning"] == 0.0

@@ -6,8 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mtgnav.generators.perception import local_ground, scan_points
 from mtgnav.planning import Planner, SafetyConfig
 from mtgnav.planning.safety import (
+    SafetyCheck,
     obstacle_share,
     path_clearance,
     truncate_paths,
@@ -163,3 +165,46 @@ def test_path_clearance_equals_brute_force(radius):
         np.testing.assert_allclose(share[k], hit_length / done, rtol=1e-9)
     if radius > 0:
         assert (clear < length).any()
+
+
+def _numpy_obstacles(obs, sensor, cfg):
+    # The formulation the compiled check replaced, from the perception functions themselves.
+    pcfg = cfg.perception()
+    points = scan_points(obs, sensor, pcfg)
+    lg = local_ground(points, pcfg, sensor.mount_height)
+    dz = points[:, 2] - lg.ground.ravel()[lg.flat]
+    tall = lg.inside & (dz > cfg.obstacle_height) & (dz < cfg.max_height)
+    counts = np.bincount(lg.flat[tall], minlength=lg.ground.size)
+    tall &= counts[lg.flat] >= cfg.min_points
+    return points[np.flatnonzero(tall), :2]
+
+
+@pytest.mark.parametrize(
+    "boxes, v, w",
+    [
+        ([WALL], 0.5, 0.0),
+        ([(3.0, 4.0, -1.0, 1.0, 0.4), (5.0, 9.0, 2.0, 3.0, 3.0, 2.0)], 1.0, 0.3),  # low, canopy
+        ([(x, x + 0.2, -2.0, -1.8, 1.0) for x in np.arange(1.0, 20.0, 0.7)], 1.2, -0.2),
+    ],
+)
+def test_compiled_obstacles_equal_the_perception_formulation(boxes, v, w):
+    obs = box_observation(boxes, v=v, w=w)
+    rng = np.random.default_rng(0)  # noise and dropped returns: uneven ground, varied cells
+    obs.ranges[:] = np.where(rng.random(obs.ranges.shape) < 0.1, 0.0, obs.ranges)
+    obs.ranges[:] = np.where(obs.ranges > 0, obs.ranges + rng.normal(0, 0.02, obs.ranges.shape), 0)
+    for cfg in (SafetyConfig(), SafetyConfig(min_points=1, resolution=0.3, ground_window=1.5)):
+        check = SafetyCheck(SENSOR, cfg)
+        for _ in range(2):  # the buffers are clean again after a call
+            np.testing.assert_array_equal(check.obstacles(obs), _numpy_obstacles(obs, SENSOR, cfg))
+        np.testing.assert_array_equal(visible_obstacles(obs, SENSOR, cfg), check.obstacles(obs))
+
+
+def test_planner_check_is_path_clearance(wall_obs):
+    check = SafetyCheck(SENSOR)
+    obstacles = check.obstacles(wall_obs)
+    trajs = Planner("geometric").plan(wall_obs).raw_trajectories
+    clear, length = check.clearance(trajs, TASK.robot_radius)
+    expected = path_clearance(trajs, obstacles, TASK.robot_radius, SafetyConfig().step)
+    np.testing.assert_array_equal(clear, expected[0])
+    np.testing.assert_array_equal(length, expected[1])
+    assert (clear < length).any()

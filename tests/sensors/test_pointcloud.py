@@ -310,3 +310,39 @@ def test_binning_equals_a_per_point_reference():
             want[ring, col], want_i[ring, col] = r, inten
     np.testing.assert_array_equal(out.scan.ranges, want.astype(np.float32))
     np.testing.assert_array_equal(out.scan.intensity, want_i)
+
+
+def _numpy_binning(xyz, sensor, tol_deg):
+    # The vectorised formula the compiled binning replaced: rings by elevation, columns by
+    # azimuth, the first nearest return per cell.
+    rng = np.sqrt((xyz**2).sum(axis=1))
+    el = np.arctan2(xyz[:, 2], np.hypot(xyz[:, 0], xyz[:, 1]))
+    ring, on = infer_rings(el, sensor.geometry().elevations, np.deg2rad(tol_deg))
+    az = np.arctan2(xyz[:, 1], xyz[:, 0])
+    res = np.deg2rad(sensor.azimuth_resolution_deg)
+    col = np.floor((az + np.deg2rad(sensor.hfov_deg) / 2) / res).astype(np.int64) % sensor.n_columns
+    use = np.flatnonzero(on)
+    cells, pick = nearest_per_cell(ring[use] * sensor.n_columns + col[use], rng[use], 16 * 1800)
+    ranges = np.zeros(16 * 1800, np.float32)
+    ranges[cells] = rng[use][pick]
+    return ranges.reshape(16, 1800)
+
+
+def test_binning_decides_at_every_edge_as_the_exact_formula():
+    # Points exactly on column edges and on the ring tolerance bounds, where the compiled
+    # binning's shortcuts hand over to arctan2 and hypot, and random points in between.
+    rng = np.random.default_rng(0)
+    geometry = SENSOR.geometry()
+    res = np.deg2rad(SENSOR.azimuth_resolution_deg)
+    edges = np.arange(1800) * res - np.pi
+    tol = np.deg2rad(CloudConfig().ring_tolerance_deg)
+    bands = np.concatenate([geometry.elevations - tol, geometry.elevations + tol])
+    az = np.concatenate([edges, rng.uniform(-np.pi, np.pi, 20000), edges + 1e-12])
+    el = np.concatenate(
+        [rng.choice(bands, 1800), rng.uniform(-0.3, 0.3, 20000), rng.choice(bands, 1800) - 1e-13]
+    )
+    r = rng.uniform(1.0, 60.0, len(az))
+    xyz = np.stack([r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az), r * np.sin(el)], -1)
+    cfg = CloudConfig(max_off_ring_share=1.0, mount_warn=100.0, mount_error=100.0)
+    out = cloud_to_scan(xyz, SENSOR, cfg=cfg)
+    np.testing.assert_array_equal(out.scan.ranges, _numpy_binning(xyz, SENSOR, 0.4))

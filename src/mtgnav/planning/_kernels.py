@@ -97,16 +97,27 @@ def percentile(a, n, q, hist):
 
 
 @njit(cache=True)
-def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, zmin, row_min, counts,
-                      hist, out):  # fmt: skip
+def _cell_coordinate(v, origin, res, inv):
+    """(v - origin) / res, the grid coordinate of ``GridFrame.row_col``, by a multiplication
+    (a division costs several times more) unless within 1e-7 of a cell edge, where the
+    division itself decides: the two differ by an ulp or so, so the cells are the same."""
+    c = (v - origin) * inv
+    if abs(c - np.round(c)) <= 1e-7 * (1.0 + abs(c)):
+        c = (v - origin) / res
+    return c
+
+
+@njit(cache=True)
+def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, row, zmin, row_min,
+                      counts, hist, out):  # fmt: skip
     """Obstacle returns of range images (S, R W), written to ``out`` (M, 2); returns M.
 
     dirs (3, R W) unit beam directions; poses (S, 4): x, y, cos yaw, sin yaw of each scan's
     frame in the current one; params: (min_range, ground_radius, ground_percentile, mount
     height, max_height, obstacle_height, min_points, window); grid: (x0, y0, resolution, H, W).
-    Workspaces: pts (N, 3), zbuf (N,), flat (N,) int64 for N >= S R W; zmin, row_min (H W,)
-    float64 all inf and counts (H W,) int64 all 0 on entry, and so again on return; hist (B,)
-    int64 (``percentile``).
+    Workspaces: pts (N, 3), zbuf (N,), flat (N,) and row (N,) int64 for N >= S R W; zmin and
+    row_min (H W,) float64 all inf and counts (H W,) int64 all 0 on entry, and so again on
+    return; hist (B,) int64 (``percentile``).
     """
     min_range, radius, pct, mount, max_h, obst_h, min_points, window = params
     x0, y0, res, gh, gw = grid
@@ -141,13 +152,15 @@ def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, zmin, 
         m = n
     g0 = percentile(zbuf, m, pct, hist)
     r_lo, r_hi, c_lo, c_hi = h, -1, w, -1
+    inv = 1.0 / res
     for i in range(n):
-        rows = (pts[i, 0] - x0) / res
-        cols = (pts[i, 1] - y0) / res
+        rows = _cell_coordinate(pts[i, 0], x0, res, inv)
+        cols = _cell_coordinate(pts[i, 1], y0, res, inv)
         if rows >= 0 and rows < h and cols >= 0 and cols < w:
             ri, ci = np.int64(np.floor(rows)), np.int64(np.floor(cols))
             f = ri * w + ci
             flat[i] = f
+            row[i] = ri
             r_lo, r_hi = min(r_lo, ri), max(r_hi, ri)
             c_lo, c_hi = min(c_lo, ci), max(c_hi, ci)
             z = pts[i, 2]
@@ -171,7 +184,8 @@ def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, zmin, 
         f = flat[i]
         if f < 0:
             continue
-        ri, ci = f // w, f % w
+        ri = row[i]
+        ci = f - ri * w
         g = np.inf
         for ii in range(max(ri - half, 0), min(ri + half, h - 1) + 1):
             g = min(g, row_min[ii * w + ci])

@@ -27,9 +27,14 @@ import numpy as np
 
 from mtgnav.config import ConfigError
 from mtgnav.errors import MtgnavError
-from mtgnav.sensors.pointcloud import CloudConfig, PointCloudError, cloud_to_scan
+from mtgnav.sensors.pointcloud import (
+    CloudConfig,
+    PointCloudError,
+    cloud_to_scan,
+    shared_geometry,
+)
 from mtgnav.sensors.scan import Observation, ObservationError, Scan
-from mtgnav.spec import SensorSpec
+from mtgnav.spec import LidarGeometry, SensorSpec
 
 
 class HistoryError(MtgnavError, ValueError):
@@ -108,9 +113,14 @@ class ScanHistory:
         self.sensor = sensor
         self.cfg = cfg or HistoryConfig()
         self.cloud = cloud or CloudConfig()
-        self._geometry = sensor.geometry()
+        self._geometry = shared_geometry(sensor)  # the one its binned scans carry
         self._scans: deque[tuple[float, _Entry]] = deque()
         self._odom: deque[tuple[float, float, float]] = deque()  # (stamp, v, w)
+
+    @property
+    def geometry(self) -> LidarGeometry:
+        """The beam layout of the observations this history assembles."""
+        return self._geometry
 
     @property
     def tolerance(self) -> float:
@@ -274,7 +284,7 @@ def sensed_from_clouds(
         np.stack([b.scan.ranges for b in binned]),
         np.stack([b.scan.intensity for b in binned]),
         vel,
-        sensor.geometry(),
+        shared_geometry(sensor),
     ).validate(s, sensor.n_velocities)
     low = any(b.low_returns for b in binned)
     return Sensed(obs, None, tuple(dict.fromkeys(warnings)), low, (float(took[0]), float(took[1])))

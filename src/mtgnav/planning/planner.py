@@ -278,7 +278,7 @@ class Planner:
                 f"spec gives {self.sensor.geometry().shape} (or other beam directions)"
             )
         self.history = ScanHistory(self.sensor, self.config.history, self.config.cloud)
-        self._geometry = self.sensor.geometry()
+        self._geometry = self.history.geometry  # the observations' own: same_as is quick
         self._safety = SafetyCheck(self.sensor, self.config.safety)
 
     @classmethod

@@ -113,11 +113,11 @@ def _approx_atan2(y, x):
 
 
 @njit(cache=True)
-def _column(x, y, half_fov, resolution):
+def _column(x, y, half_fov, resolution, inv):
     """floor((atan2(y, x) + half_fov) / resolution) of a point off the z axis: from
-    ``_approx_atan2`` unless within ``_COLUMN_GUARD`` of a column edge, where the exact
-    ``arctan2`` decides."""
-    v = (_approx_atan2(y, x) + half_fov) / resolution
+    ``_approx_atan2`` (times inv = 1 / resolution) unless within ``_COLUMN_GUARD`` of a column
+    edge, where the exact ``arctan2`` and the division decide."""
+    v = (_approx_atan2(y, x) + half_fov) * inv
     col = np.floor(v)
     if v - col <= _COLUMN_GUARD or col + 1.0 - v <= _COLUMN_GUARD:
         col = np.floor((np.arctan2(y, x) + half_fov) / resolution)
@@ -183,6 +183,7 @@ def bin_cells(xyz, src, rng, ring, n_in, half_fov, resolution, n_cols, wrap, bes
     workspaces, overwritten; best ends inf at empty cells, pick holds the kept k elsewhere.
     """
     best[:] = np.inf
+    inv = 1.0 / resolution
     for k in range(n_in):
         r = ring[k]
         if r < 0:
@@ -193,7 +194,7 @@ def bin_cells(xyz, src, rng, ring, n_in, half_fov, resolution, n_cols, wrap, bes
         if x == 0.0 and y == 0.0:
             col = np.int64(np.floor((np.arctan2(y, x) + half_fov) / resolution))
         else:
-            col = _column(x, y, half_fov, resolution)
+            col = _column(x, y, half_fov, resolution, inv)
         if wrap:
             col %= n_cols
         elif col < 0 or col >= n_cols:

@@ -37,6 +37,7 @@ A cloud is binned onto the organised range image of a ``SensorSpec`` (its rings 
 
 from __future__ import annotations
 
+import functools
 import os
 import threading
 from dataclasses import dataclass
@@ -48,7 +49,7 @@ import numpy as np
 from mtgnav.config import ConfigError
 from mtgnav.sensors import _binning
 from mtgnav.sensors.scan import ObservationError, Scan
-from mtgnav.spec import SensorSpec
+from mtgnav.spec import LidarGeometry, SensorSpec
 
 _RING_FIELDS = ("ring", "channel")
 _SHARE_MIN_RANGE = 2.0  # [m] the off-ring share is measured beyond this range
@@ -329,6 +330,12 @@ _WORKSPACE = _Workspace()
 _NO_INTENSITY = np.zeros(0, np.float64)
 
 
+@functools.lru_cache(maxsize=16)
+def shared_geometry(sensor: SensorSpec) -> LidarGeometry:
+    """``sensor.geometry()``, built once per spec: every scan of a sensor shares it."""
+    return sensor.geometry()
+
+
 def _workspace(n_points: int, n_cells: int) -> _Workspace:
     return _WORKSPACE.fit(n_points, n_cells)
 
@@ -345,7 +352,7 @@ def _infer_cloud_rings(
     elevations, -1 off every ring; raises when too many far points are off-ring (another beam
     layout). Compiled (``_binning.infer_rings``) unless the tolerance varies with range or the
     rings' tolerance bands overlap."""
-    elevations = sensor.geometry().elevations
+    elevations = shared_geometry(sensor).elevations
     tol = np.deg2rad(cfg.ring_tolerance_deg)
     gaps = np.diff(elevations)
     if cfg.beam_offset or (len(gaps) and 2 * tol >= gaps.min()):
@@ -420,7 +427,8 @@ def cloud_to_scan(
     n_points = len(xyz)
     if n_points == 0:
         raise PointCloudError("the cloud is empty (0 points)")
-    ws = _workspace(n_points, sensor.n_rings * int(sensor.geometry().shape[1]))
+    geometry = shared_geometry(sensor)
+    ws = _workspace(n_points, geometry.shape[0] * geometry.shape[1])
     src, rng = ws.src, ws.rng
     n_in, n_inf, n_finite, n_nonzero, biggest = _binning.usable_points(
         xyz, float(sensor.min_range), float(sensor.max_range), src, rng
@@ -432,7 +440,6 @@ def cloud_to_scan(
             f"{sensor.min_range:g} m and max_range {sensor.max_range:g} m"
         )
     src, rng = src[:n_in], rng[:n_in]
-    geometry = sensor.geometry()
     n_rings, n_cols = geometry.shape
     warnings: list[str] = []
 
