@@ -102,7 +102,9 @@ def _cell_coordinate(v, origin, res, inv):
     (a division costs several times more) unless within 1e-7 of a cell edge, where the
     division itself decides: the two differ by an ulp or so, so the cells are the same."""
     c = (v - origin) * inv
-    if abs(c - np.round(c)) <= 1e-7 * (1.0 + abs(c)):
+    frac = c - np.floor(c)
+    eps = 1e-7 * (1.0 + abs(c))
+    if frac <= eps or frac >= 1.0 - eps:
         c = (v - origin) / res
     return c
 
@@ -122,52 +124,51 @@ def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, row, z
     min_range, radius, pct, mount, max_h, obst_h, min_points, window = params
     x0, y0, res, gh, gw = grid
     h, w = np.int64(gh), np.int64(gw)
-    n = 0
+    n = m = 0
+    r_lo, r_hi, c_lo, c_hi = h, -1, w, -1
+    inv = 1.0 / res
     for s in range(ranges.shape[0]):
         px, py, c, sn = poses[s, 0], poses[s, 1], poses[s, 2], poses[s, 3]
         for b in range(ranges.shape[1]):
             r = np.float64(ranges[s, b])
-            if r > min_range:
-                x = dirs[0, b] * r
-                y = dirs[1, b] * r
-                pts[n, 0] = px + c * x - sn * y
-                pts[n, 1] = py + sn * x + c * y
-                pts[n, 2] = dirs[2, b] * r
-                n += 1
+            if r <= min_range:
+                continue
+            bx = dirs[0, b] * r
+            by = dirs[1, b] * r
+            x = px + c * bx - sn * by
+            y = py + sn * bx + c * by
+            pts[n, 0], pts[n, 1], pts[n, 2] = x, y, dirs[2, b] * r
+            if abs(x) < radius and abs(y) < radius:  # near: the global ground's sample
+                d = np.sqrt(x * x + y * y)
+                if abs(d - radius) <= _GUARD * radius:
+                    d = np.hypot(x, y)
+                if d < radius:
+                    zbuf[m] = pts[n, 2]
+                    m += 1
+            rows = _cell_coordinate(x, x0, res, inv)
+            cols = _cell_coordinate(y, y0, res, inv)
+            if rows >= 0 and rows < h and cols >= 0 and cols < w:
+                ri, ci = np.int64(np.floor(rows)), np.int64(np.floor(cols))
+                flat[n] = ri * w + ci
+                row[n] = ri
+                r_lo, r_hi = min(r_lo, ri), max(r_hi, ri)
+                c_lo, c_hi = min(c_lo, ci), max(c_hi, ci)
+            else:
+                flat[n] = -1
+            n += 1
     if n == 0:
         return 0
-    m = 0
-    for i in range(n):
-        x, y = pts[i, 0], pts[i, 1]
-        if abs(x) < radius and abs(y) < radius:
-            d = np.sqrt(x * x + y * y)
-            if abs(d - radius) <= _GUARD * radius:
-                d = np.hypot(x, y)
-            if d < radius:
-                zbuf[m] = pts[i, 2]
-                m += 1
     if m == 0:
         for i in range(n):
             zbuf[i] = pts[i, 2]
         m = n
     g0 = percentile(zbuf, m, pct, hist)
-    r_lo, r_hi, c_lo, c_hi = h, -1, w, -1
-    inv = 1.0 / res
+    top = g0 + max_h
     for i in range(n):
-        rows = _cell_coordinate(pts[i, 0], x0, res, inv)
-        cols = _cell_coordinate(pts[i, 1], y0, res, inv)
-        if rows >= 0 and rows < h and cols >= 0 and cols < w:
-            ri, ci = np.int64(np.floor(rows)), np.int64(np.floor(cols))
-            f = ri * w + ci
-            flat[i] = f
-            row[i] = ri
-            r_lo, r_hi = min(r_lo, ri), max(r_hi, ri)
-            c_lo, c_hi = min(c_lo, ci), max(c_hi, ci)
-            z = pts[i, 2]
-            if z < g0 + max_h and z < zmin[f]:
-                zmin[f] = z
-        else:
-            flat[i] = -1
+        f = flat[i]
+        z = pts[i, 2]
+        if f >= 0 and z < top and z < zmin[f]:
+            zmin[f] = z
     if r_hi < 0:
         return 0
     # Local ground: the minimum over window x window cells (inf beyond the grid), separably:
