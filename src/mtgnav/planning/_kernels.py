@@ -110,14 +110,14 @@ def _cell_coordinate(v, origin, res, inv):
 
 
 @njit(cache=True)
-def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, row, zmin, row_min,
-                      counts, hist, out):  # fmt: skip
+def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, zmin, row_min, counts,
+                      hist, out):  # fmt: skip
     """Obstacle returns of range images (S, R W), written to ``out`` (M, 2); returns M.
 
     dirs (3, R W) unit beam directions; poses (S, 4): x, y, cos yaw, sin yaw of each scan's
     frame in the current one; params: (min_range, ground_radius, ground_percentile, mount
     height, max_height, obstacle_height, min_points, window); grid: (x0, y0, resolution, H, W).
-    Workspaces: pts (N, 3), zbuf (N,), flat (N,) and row (N,) int64 for N >= S R W; zmin and
+    Workspaces: pts (N, 3), zbuf (N,), flat (N,) int64 for N >= S R W; zmin and
     row_min (H W,) float64 all inf and counts (H W,) int64 all 0 on entry, and so again on
     return; hist (B,) int64 (``percentile``).
     """
@@ -150,7 +150,6 @@ def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, row, z
             if rows >= 0 and rows < h and cols >= 0 and cols < w:
                 ri, ci = np.int64(np.floor(rows)), np.int64(np.floor(cols))
                 flat[n] = ri * w + ci
-                row[n] = ri
                 r_lo, r_hi = min(r_lo, ri), max(r_hi, ri)
                 c_lo, c_hi = min(c_lo, ci), max(c_hi, ci)
             else:
@@ -172,7 +171,8 @@ def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, row, z
     if r_hi < 0:
         return 0
     # Local ground: the minimum over window x window cells (inf beyond the grid), separably:
-    # over columns into row_min, then over rows; only the cells holding returns are needed.
+    # over columns into row_min, then over rows back into zmin (read no more); only the
+    # cells in the box of those holding returns are needed.
     half = np.int64(window) // 2
     ra, rb = max(r_lo - half, 0), min(r_hi + half, h - 1)
     for i in range(ra, rb + 1):
@@ -181,15 +181,17 @@ def visible_obstacles(ranges, dirs, poses, params, grid, pts, zbuf, flat, row, z
             for jj in range(max(j - half, 0), min(j + half, w - 1) + 1):
                 v = min(v, zmin[i * w + jj])
             row_min[i * w + j] = v
+    for i in range(r_lo, r_hi + 1):
+        for j in range(c_lo, c_hi + 1):
+            v = np.inf
+            for ii in range(max(i - half, 0), min(i + half, h - 1) + 1):
+                v = min(v, row_min[ii * w + j])
+            zmin[i * w + j] = v
     for i in range(n):
         f = flat[i]
         if f < 0:
             continue
-        ri = row[i]
-        ci = f - ri * w
-        g = np.inf
-        for ii in range(max(ri - half, 0), min(ri + half, h - 1) + 1):
-            g = min(g, row_min[ii * w + ci])
+        g = zmin[f]
         if not np.isfinite(g):
             g = g0
         dz = pts[i, 2] - g

@@ -345,7 +345,8 @@ class Planner:
                 f"the observation's beam layout {obs.geometry.shape} differs from the sensor "
                 f"spec's {self._geometry.shape} (or its beam directions do)"
             )
-        obs.validate(self.sensor.n_scans, self.sensor.n_velocities)
+        if obs_or_history is not None:  # this planner's own history checked it as it made it
+            obs.validate(self.sensor.n_scans, self.sensor.n_velocities)
         goal_xy = None
         if goal is not None:
             goal_xy = np.asarray(goal, dtype=np.float64).reshape(-1)

@@ -125,7 +125,6 @@ class SafetyCheck:
             self._pts = np.empty((size, 3))
             self._zbuf = np.empty(size)
             self._flat = np.empty(size, np.int64)
-            self._row = np.empty(size, np.int64)
             self._out = np.empty((size, 2))
 
     def obstacles(self, obs: Observation) -> np.ndarray:
@@ -143,7 +142,7 @@ class SafetyCheck:
         ranges = obs.ranges.reshape(n_scans, -1)
         self._n = _kernels.visible_obstacles(
             ranges, self._dirs, frames, self._params, self._grid, self._pts, self._zbuf,
-            self._flat, self._row, self._zmin, self._row_min, self._counts, self._hist, self._out,
+            self._flat, self._zmin, self._row_min, self._counts, self._hist, self._out,
         )  # fmt: skip
         return self._out[: self._n]
 
