@@ -176,14 +176,20 @@ def _cast(layers, blocks, grid, sensor, beams, max_range, cyl, cyl_refl, dist, r
     rings = (tan_el, cos_el, sin_el)
     n_rings = tan_el.shape[0]
     s_lim = max_range * cos_el.max()
+    # Per-column scratch rows, allocated once per scan rather than once per column.
+    scratch = np.empty((heading.shape[0], 3, n_rings))
+    finished = np.empty((heading.shape[0], n_rings), dtype=np.bool_)
     for j in prange(heading.shape[0]):
         cx = np.cos(heading[j])
         cy = np.sin(heading[j])
-        hit_s = np.full(n_rings, _BIG)
-        hit_r = np.zeros(n_rings)
-        hit_c = np.ones(n_rings)
+        hit_s, hit_r, hit_c = scratch[j, 0], scratch[j, 1], scratch[j, 2]
+        hit_s[:] = _BIG
+        hit_r[:] = 0.0
+        hit_c[:] = 1.0
         hits = (hit_s, hit_r, hit_c)
-        _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits)
+        done = finished[j]
+        done[:] = False
+        _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits, done)
         _hit_cylinders(cyl, cyl_refl, sensor, cx, cy, rings, hits)
         for i in range(n_rings):
             t = hit_s[i] / cos_el[i]
@@ -198,12 +204,13 @@ def _cast(layers, blocks, grid, sensor, beams, max_range, cyl, cyl_refl, dist, r
 
 
 @njit(cache=True, fastmath=True)
-def _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits):
+def _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits, done):
     """Walk one column's horizontal line (unit (cx, cy)) through the grid, coarse blocks first.
 
     Distances s are horizontal [m]; ring i is at z = sz + tan_el[i] * s. Fills the nearest map
     hit of each ring into hit_s (horizontal distance), hit_r (reflectivity), hit_c (cosine of
-    incidence); rings without a hit keep hit_s = _BIG.
+    incidence); rings without a hit keep hit_s = _BIG. done (R,) all False: which rings have
+    finished (scratch).
     """
     ground, solid, cbot, ctop, top, grefl, srefl, crefl = layers
     block_max, block_column_max, block_canopy_min = blocks
@@ -256,7 +263,6 @@ def _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits):
     row = min(max(int(np.floor(pv + s0 * dv)), 0), h - 1)
     bj = col // block
     bi = row // block
-    done = np.zeros(n_rings, dtype=np.bool_)
     if s0 > 0.0:  # entering from off the map: rings already below the ground are lost there
         for i in range(n_rings):
             done[i] = sz + tan_el[i] * s0 < ground[row, col]
