@@ -19,6 +19,7 @@ readings, and assembles the ``Observation`` the model was trained with:
 from __future__ import annotations
 
 import os
+import time
 from collections import deque
 from dataclasses import dataclass
 
@@ -26,9 +27,14 @@ import numpy as np
 
 from mtgnav.config import ConfigError
 from mtgnav.errors import MtgnavError
-from mtgnav.sensors.pointcloud import CloudConfig, PointCloudError, cloud_to_scan
+from mtgnav.sensors.pointcloud import (
+    CloudConfig,
+    PointCloudError,
+    cloud_to_scan,
+    shared_geometry,
+)
 from mtgnav.sensors.scan import Observation, ObservationError, Scan
-from mtgnav.spec import SensorSpec
+from mtgnav.spec import LidarGeometry, SensorSpec
 
 
 class HistoryError(MtgnavError, ValueError):
@@ -62,12 +68,15 @@ class HistoryConfig:
 
 @dataclass
 class Sensed:
-    """An observation and what its input said: warnings of its clouds, few returns."""
+    """An observation and what its input said: warnings of its clouds, few returns, and the
+    (wall, CPU) time [ms] its clouds took to bin (the newest one's in streaming: each cloud is
+    binned once, on arrival)."""
 
     observation: Observation
     stamp: float | None = None
     warnings: tuple[str, ...] = ()
     low_returns: bool = False
+    binning_ms: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass
@@ -75,6 +84,14 @@ class _Entry:
     scan: Scan
     warnings: tuple[str, ...]
     low_returns: bool
+    binning_ms: tuple[float, float] = (0.0, 0.0)
+
+
+def _timed_bin(cloud, sensor: SensorSpec, stamp: float, cfg: CloudConfig):
+    """``cloud_to_scan`` and its (wall, CPU) time [ms]."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    binned = cloud_to_scan(cloud, sensor, stamp, cfg)
+    return binned, (1e3 * (time.perf_counter() - wall), 1e3 * (time.process_time() - cpu))
 
 
 def _stamp(value: float, what: str) -> float:
@@ -96,9 +113,14 @@ class ScanHistory:
         self.sensor = sensor
         self.cfg = cfg or HistoryConfig()
         self.cloud = cloud or CloudConfig()
-        self._geometry = sensor.geometry()
+        self._geometry = shared_geometry(sensor)  # the one its binned scans carry
         self._scans: deque[tuple[float, _Entry]] = deque()
         self._odom: deque[tuple[float, float, float]] = deque()  # (stamp, v, w)
+
+    @property
+    def geometry(self) -> LidarGeometry:
+        """The beam layout of the observations this history assembles."""
+        return self._geometry
 
     @property
     def tolerance(self) -> float:
@@ -124,8 +146,8 @@ class ScanHistory:
                 )
             entry = _Entry(cloud, (), False)
         else:
-            binned = cloud_to_scan(cloud, self.sensor, stamp, self.cloud)
-            entry = _Entry(binned.scan, binned.warnings, binned.low_returns)
+            binned, took = _timed_bin(cloud, self.sensor, stamp, self.cloud)
+            entry = _Entry(binned.scan, binned.warnings, binned.low_returns, took)
         self._scans.append((stamp, entry))
         span = (self.sensor.n_scans - 1) * self.sensor.scan_period + self.tolerance + self.cfg.keep
         while self._scans[0][0] < stamp - span:
@@ -218,7 +240,8 @@ class ScanHistory:
             self._geometry,
         ).validate(self.sensor.n_scans, self.sensor.n_velocities)
         warnings = tuple(dict.fromkeys(w for e in entries for w in e.warnings))
-        return Sensed(obs, t0, warnings, any(e.low_returns for e in entries))
+        low = any(e.low_returns for e in entries)
+        return Sensed(obs, t0, warnings, low, entries[-1].binning_ms)
 
 
 def sensed_from_clouds(
@@ -238,9 +261,12 @@ def sensed_from_clouds(
     if not 1 <= len(clouds) <= s:
         raise HistoryError("too_short", f"give 1 to {s} clouds (oldest first), got {len(clouds)}")
     binned = []
+    took = np.zeros(2)
     for c in clouds:
         try:
-            binned.append(cloud_to_scan(c, sensor, 0.0, cloud))
+            b, t = _timed_bin(c, sensor, 0.0, cloud)
+            binned.append(b)
+            took += t
         except PointCloudError as e:  # name the file, as every CLI error does
             if isinstance(c, (str, os.PathLike)) and not str(e).startswith(os.fspath(c)):
                 raise PointCloudError(f"{os.fspath(c)}: {e}") from e
@@ -258,6 +284,7 @@ def sensed_from_clouds(
         np.stack([b.scan.ranges for b in binned]),
         np.stack([b.scan.intensity for b in binned]),
         vel,
-        sensor.geometry(),
+        shared_geometry(sensor),
     ).validate(s, sensor.n_velocities)
-    return Sensed(obs, None, tuple(dict.fromkeys(warnings)), any(b.low_returns for b in binned))
+    low = any(b.low_returns for b in binned)
+    return Sensed(obs, None, tuple(dict.fromkeys(warnings)), low, (float(took[0]), float(took[1])))
