@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from mtgnav import safe_load
 from mtgnav._io import atomic_write_text
 from mtgnav.errors import MtgnavError
 
@@ -135,21 +136,13 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
             if not isinstance(node.get(p), dict):
                 raise ConfigError(f"override {item!r}: {p!r} is not a section")
             node = node[p]
-        node[parts[-1]] = yaml.safe_load(raw)
+        node[parts[-1]] = safe_load.loads_yaml(raw, f"override {item!r}", ConfigError)
     return data
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
     """Plain data of a YAML (or JSON) file; ConfigError names the file when it cannot be read."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise ConfigError(f"cannot read config {path}: {e.strerror}") from e
-    try:
-        return yaml.safe_load(text) or {}
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{path}: not valid YAML: {e}") from e
+    return safe_load.load_yaml(path, ConfigError) or {}
 
 
 def load_yaml(cls: type[T], path: str | Path, overrides: list[str] | None = None) -> T:

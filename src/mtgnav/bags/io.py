@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from mtgnav import safe_load
 from mtgnav._io import unwritable
 from mtgnav.bags.errors import BagError
 from mtgnav.bags.messages import (
@@ -55,9 +55,9 @@ def bag_format(path: str | os.PathLike) -> str:
     if not meta.exists():
         raise BagError(f"{p}: a folder without metadata.yaml is not a ROS 2 bag")
     try:
-        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        info = safe_load.load_yaml(meta, BagError)["rosbag2_bagfile_information"]
         storage = str(info["storage_identifier"])
-    except (yaml.YAMLError, KeyError, TypeError) as e:
+    except (KeyError, TypeError) as e:
         raise BagError(f"{meta}: unreadable ROS 2 bag metadata ({e})") from e
     if storage not in ("sqlite3", "mcap"):
         raise BagError(f"{meta}: unsupported storage {storage!r} (sqlite3 or mcap)")

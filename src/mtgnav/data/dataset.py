@@ -32,6 +32,7 @@ from mtgnav.data.format import (
     manifest_id,
     read_manifest,
     read_shard,
+    shard_path,
     verify_shard,
 )
 from mtgnav.generators.frame import EvalFrame
@@ -115,7 +116,7 @@ class MTGDataset(Dataset):
         self.shards: list[Shard] = []
         for name in names:
             entry = by_name[name]
-            path = verify_shard(self.root, entry) if verify else self.root / entry["file"]
+            path = verify_shard(self.root, entry) if verify else shard_path(self.root, entry)
             self.shards.append(read_shard(path))
         self._sdf: list[np.ndarray | None] = [
             s.world.signed_distance_field(self.profile) if fields else None for s in self.shards

@@ -23,6 +23,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from mtgnav import safe_load
 from mtgnav._io import atomic_path, atomic_write_json, sha256_file
 from mtgnav.errors import MtgnavError
 from mtgnav.world.grid import SemanticMap
@@ -190,8 +191,10 @@ def finished_shard(path: Path, settings_id: str) -> dict[str, Any] | None:
     if not (path.exists() and side.exists()):
         return None
     try:
-        entry = json.loads(side.read_text())
-    except (OSError, json.JSONDecodeError):
+        entry = safe_load.load_json(side, DatasetError)
+    except DatasetError:
+        return None
+    if not isinstance(entry, dict):
         return None
     if entry.get("settings") != settings_id or entry.get("sha256") != sha256_file(path):
         return None
@@ -233,8 +236,78 @@ class Shard:
         return self.gt_paths[self.gt_offsets[i] : self.gt_offsets[i + 1]]
 
 
+# A shard's arrays may hold at most this many times its file's bytes (plus MIN_EXPANSION):
+# gzip packs a uniform map at most about 1,000:1, so more is a crafted file (an HDF5 array of
+# 10^12 unwritten elements costs no disk) that would exhaust memory when read.
+MAX_EXPANSION = 10_000
+MIN_EXPANSION = 256 * 1024 * 1024  # [bytes]
+
+
+def _check_sizes(f: h5py.File, path: Path) -> None:
+    """DatasetError unless the arrays of open shard ``f`` fit MAX_EXPANSION (read nothing)."""
+    sizes: list[int] = []
+
+    def add(_: str, obj: Any) -> None:
+        if isinstance(obj, h5py.Dataset):
+            sizes.append(obj.size * obj.dtype.itemsize)
+
+    f.visititems(add)
+    limit = MAX_EXPANSION * path.stat().st_size + MIN_EXPANSION
+    if sum(sizes) > limit:
+        raise DatasetError(
+            f"{path}: its arrays would take {sum(sizes):,} bytes, more than the {limit:,} "
+            f"allowed ({MAX_EXPANSION} x its file size + {MIN_EXPANSION:,}); a crafted shard"
+        )
+
+
+def check_shard(shard: Shard, path: Path) -> None:
+    """DatasetError naming ``path`` unless every array length and every index of ``shard``
+    fits: per-sample arrays of N rows, scan and odometry indices within their arrays,
+    ground-truth offsets from 0 to P, non-decreasing. Vectorised, once per shard on open, so
+    that no sample fails (or reads another sample's data) at use."""
+
+    def bad(what: str) -> DatasetError:
+        return DatasetError(f"{path}: {what}; the shard is damaged (rebuild the dataset)")
+
+    n_scans, n_odom = len(shard.scan_ranges_q), len(shard.odom)
+    n = len(shard.sample_pose)
+    lengths = {
+        "scans/intensity": (shard.scan_intensity, n_scans),
+        "scans/pose": (shard.scan_pose, n_scans),
+        "scans/stamp": (shard.scan_stamp, n_scans),
+        "odom/stamp": (shard.odom_stamp, n_odom),
+        "samples/scans": (shard.sample_scans, n),
+        "samples/odom": (shard.sample_odom, n),
+        "samples/occlusion": (shard.sample_occlusion, n),
+        "samples/people": (shard.sample_people, n),
+        "samples/gt_offsets": (shard.gt_offsets, n + 1),
+    }
+    if shard.sample_mount_height is not None:
+        lengths["samples/mount_height"] = (shard.sample_mount_height, n)
+    for key, (a, want) in lengths.items():
+        if len(a) != want:
+            raise bad(f"{key} has {len(a)} rows, expected {want}")
+    for key, a, size in (
+        ("samples/scans", shard.sample_scans, n_scans),
+        ("samples/odom", shard.sample_odom, n_odom),
+        ("samples/gt_offsets", shard.gt_offsets, len(shard.gt_paths) + 1),
+    ):
+        if a.dtype.kind not in "iu" or a.ndim != (1 if key.endswith("offsets") else 2):
+            raise bad(f"{key} must be an integer array, got {a.dtype} of shape {a.shape}")
+        if a.size and (int(a.min()) < 0 or int(a.max()) >= size):
+            i = int(np.argmax((a < 0) | (a >= size)))
+            value = a.reshape(-1)[i]
+            raise bad(f"{key} refers to index {value}, outside 0..{size - 1}")
+    off = shard.gt_offsets
+    if off[0] != 0 or off[-1] != len(shard.gt_paths) or np.any(np.diff(off) < 0):
+        raise bad(
+            f"samples/gt_offsets must rise from 0 to {len(shard.gt_paths)} (the ground-truth paths)"
+        )
+
+
 def read_shard(path: Path) -> Shard:
-    """Load a shard, checking its format; DatasetError names the file on any problem."""
+    """Load a shard, checking its format, its array sizes (before reading them) and every
+    index it holds (``check_shard``); DatasetError names the file on any problem."""
     try:
         with h5py.File(path, "r") as f:
             if f.attrs.get("format") != FORMAT or int(f.attrs.get("version", -1)) != VERSION:
@@ -242,6 +315,7 @@ def read_shard(path: Path) -> Shard:
                     f"{path}: not an {FORMAT} v{VERSION} shard "
                     f"(format={f.attrs.get('format')!r}, version={f.attrs.get('version')!r})"
                 )
+            _check_sizes(f, path)
             m = f["map"]
             world = SemanticMap(
                 m["classes"][()],
@@ -251,7 +325,7 @@ def read_shard(path: Path) -> Shard:
             )
             sc, od, sa = f["scans"], f["odom"], f["samples"]
             unit = float(sc.attrs["range_unit"])
-            return Shard(
+            shard = Shard(
                 name=str(f.attrs["world"]),
                 world=world,
                 scan_ranges_q=sc["ranges"][()],
@@ -272,8 +346,10 @@ def read_shard(path: Path) -> Shard:
             )
     except DatasetError:
         raise
-    except (OSError, KeyError) as e:
+    except (OSError, KeyError, TypeError, ValueError) as e:
         raise DatasetError(f"{path}: unreadable or incomplete shard ({e})") from e
+    check_shard(shard, path)
+    return shard
 
 
 def read_manifest(root: Path) -> dict[str, Any]:
@@ -281,14 +357,7 @@ def read_manifest(root: Path) -> dict[str, Any]:
     path = Path(root) / "manifest.json"
     if not path.exists():
         raise DatasetError(f"{path}: no manifest; is {root} an mtgnav dataset folder?")
-    try:
-        man = json.loads(path.read_bytes().decode("utf-8"))
-    except UnicodeDecodeError as e:
-        raise DatasetError(f"{path}: not UTF-8 text (byte {e.start}); the file is damaged") from e
-    except json.JSONDecodeError as e:
-        raise DatasetError(f"{path}: not valid JSON ({e})") from e
-    except OSError as e:
-        raise DatasetError(f"{path}: cannot read ({e.strerror or e})") from e
+    man = safe_load.load_json(path, DatasetError)
     if not isinstance(man, dict):
         raise DatasetError(f"{path}: expected a JSON object, got a JSON {type(man).__name__}")
     if man.get("format") != FORMAT:
@@ -369,11 +438,37 @@ def manifest_id(man: dict[str, Any]) -> str:
     return hashlib.sha256(blob).hexdigest()[:16]
 
 
-def verify_shard(root: Path, entry: dict[str, Any]) -> Path:
-    """Path of a manifest entry's shard after checking it exists and its checksum matches."""
-    path = Path(root) / entry["file"]
+def shard_path(root: Path, entry: dict[str, Any]) -> Path:
+    """Path of a manifest entry's shard, confined to ``root`` and to regular files.
+
+    A manifest is untrusted input: its ``file`` must be a relative path inside the dataset
+    folder (no ``..``, no absolute path, no symlink leading out of it) naming a regular file,
+    so that a shard of ``/dev/zero`` or ``../../etc`` is refused before it is opened.
+    """
+    root = Path(root)
+    name = entry["file"]
+    path = root / name
+    if Path(name).is_absolute() or ".." in Path(name).parts or "\0" in name:
+        raise DatasetError(
+            f"{root / 'manifest.json'}: shard path {name!r} of world {entry['name']!r} must be "
+            "relative and inside the dataset folder"
+        )
     if not path.exists():
         raise DatasetError(f"{path}: shard of world {entry['name']!r} is missing")
+    real, base = path.resolve(), root.resolve()
+    if not real.is_relative_to(base):
+        raise DatasetError(
+            f"{path}: shard of world {entry['name']!r} leads out of the dataset folder (to {real})"
+        )
+    if not real.is_file():
+        raise DatasetError(f"{path}: shard of world {entry['name']!r} is not a regular file")
+    return path
+
+
+def verify_shard(root: Path, entry: dict[str, Any]) -> Path:
+    """Path of a manifest entry's shard after checking where it lies (``shard_path``), that it
+    exists and that its checksum matches."""
+    path = shard_path(root, entry)
     if sha256_file(path) != entry["sha256"]:
         raise DatasetError(
             f"{path}: checksum differs from the manifest; the shard was altered or corrupted"

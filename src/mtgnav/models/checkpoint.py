@@ -34,6 +34,7 @@ from safetensors.torch import load_file
 from torch import nn
 
 import mtgnav
+from mtgnav import safe_load
 from mtgnav._io import sha256_file
 from mtgnav.config import ConfigError, from_dict, to_dict
 from mtgnav.errors import MtgnavError
@@ -260,6 +261,112 @@ def _verify_file(path: Path, rec: Mapping[str, Any]) -> None:
         raise CheckpointError(f"{path}: checksum mismatch; the file is corrupt or was altered")
 
 
+# safetensors dtype names of the floating-point tensors a model's weights may be stored in.
+FLOAT_DTYPES = {
+    "F16": torch.float16,
+    "BF16": torch.bfloat16,
+    "F32": torch.float32,
+    "F64": torch.float64,
+}
+MAX_HEADER_BYTES = 16 * 1024 * 1024  # a safetensors header (JSON) of many thousand tensors
+MAX_PARAMETERS = 250_000_000  # 1 GB of float32; the released sizes have 30 million
+
+
+def read_header(path: Path) -> dict[str, tuple[str, tuple[int, ...]]]:
+    """Name -> (safetensors dtype, shape) of every tensor in a safetensors file, from its JSON
+    header alone (no tensor read); CheckpointError names the file when the header is damaged."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+            n = int.from_bytes(head, "little") if len(head) == 8 else -1
+            if not 2 <= n <= min(MAX_HEADER_BYTES, path.stat().st_size - 8):
+                raise CheckpointError(
+                    f"{path}: not a readable safetensors file (header of {n:,} bytes; at most "
+                    f"{MAX_HEADER_BYTES:,} and the file's size)"
+                )
+            raw = f.read(n)
+    except OSError as e:
+        raise CheckpointError(f"{path}: cannot read ({e.strerror or e})") from e
+    header = safe_load.loads_json(raw, f"{path} (safetensors header)", CheckpointError)
+    if not isinstance(header, dict):
+        raise CheckpointError(f"{path}: not a readable safetensors file (header not an object)")
+    out = {}
+    for name, rec in header.items():
+        if name == "__metadata__":
+            continue
+        shape = rec.get("shape") if isinstance(rec, dict) else None
+        dtype = rec.get("dtype") if isinstance(rec, dict) else None
+        if not (
+            isinstance(dtype, str)
+            and isinstance(shape, list)
+            and all(isinstance(d, int) and not isinstance(d, bool) and d >= 0 for d in shape)
+        ):
+            raise CheckpointError(f"{path}: tensor {name!r} has no valid dtype and shape")
+        out[name] = (dtype, tuple(shape))
+    return out
+
+
+def check_header(
+    path: Path, expected: Mapping[str, tuple[tuple[int, ...], torch.dtype]]
+) -> dict[str, tuple[str, tuple[int, ...]]]:
+    """The header of weights file ``path`` after checking it against ``expected`` (name ->
+    (shape, dtype) of the model's state dict): CheckpointError naming the missing, unexpected,
+    wrongly shaped and wrongly typed tensors (a float tensor stored as int32, say)."""
+    header = read_header(path)
+    found = {k: shape for k, (_, shape) in header.items()}
+    want = {k: tuple(shape) for k, (shape, _) in expected.items()}
+    if want != found:
+        raise CheckpointError(
+            f"{path}: weights of another model ({describe_mismatch(want, found)})"
+        )
+    wrong = [f"{k} {dtype}" for k, (dtype, _) in header.items() if not _fits(dtype, expected[k][1])]
+    if wrong:
+        listed = ", ".join(sorted(wrong)[:_MAX_LISTED])
+        more = f" and {len(wrong) - _MAX_LISTED} more" if len(wrong) > _MAX_LISTED else ""
+        raise CheckpointError(
+            f"{path}: {len(wrong)} tensor(s) of the wrong type (weights are floating point): "
+            f"{listed}{more}"
+        )
+    return header
+
+
+_INT_NAMES = {
+    torch.int64: "I64",
+    torch.int32: "I32",
+    torch.int16: "I16",
+    torch.int8: "I8",
+    torch.uint8: "U8",
+    torch.bool: "BOOL",
+}
+
+
+def _fits(stored: str, want: torch.dtype) -> bool:
+    """Whether a tensor stored as safetensors dtype ``stored`` may fill a ``want`` tensor:
+    any floating type for a float (loading casts), the same type otherwise."""
+    if want.is_floating_point:
+        return stored in FLOAT_DTYPES
+    return stored == _INT_NAMES.get(want)
+
+
+def require_finite(tensors: Mapping[str, torch.Tensor], path: Path) -> None:
+    """CheckpointError naming the tensors of ``path`` that hold NaN or infinite values (one
+    vectorised test per tensor)."""
+    bad = {}
+    for k, t in tensors.items():
+        if t.is_floating_point():
+            n = int((~torch.isfinite(t)).sum())
+            if n:
+                bad[k] = n
+    if bad:
+        names = sorted(bad)
+        listed = ", ".join(f"{k} ({bad[k]:,} values)" for k in names[:_MAX_LISTED])
+        more = f" and {len(names) - _MAX_LISTED} more" if len(names) > _MAX_LISTED else ""
+        raise CheckpointError(
+            f"{path}: {len(names)} tensor(s) hold NaN or infinite weights: {listed}{more}; the "
+            "checkpoint is damaged (training diverged, or the file was altered)"
+        )
+
+
 def read_tensors(path: Path) -> dict[str, torch.Tensor]:
     """The tensors of a safetensors file; CheckpointError names the file when it cannot."""
     if not path.is_file():
@@ -275,10 +382,7 @@ def read_model_meta(path: str | Path, verify: bool = True) -> ModelMeta:
     listed file's size and checksum."""
     folder = resolve_checkpoint(path)
     meta_path = folder / META
-    try:
-        raw = json.loads(meta_path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise CheckpointError(f"{meta_path}: unreadable or not valid JSON: {e}") from e
+    raw = safe_load.load_json(meta_path, CheckpointError)
     if not isinstance(raw, dict) or raw.get("format") != FORMAT:
         raise CheckpointError(f"{meta_path}: not an mtgnav checkpoint (format is not {FORMAT!r})")
     version = raw.get("format_version")
@@ -315,17 +419,39 @@ def read_model_meta(path: str | Path, verify: bool = True) -> ModelMeta:
         raise CheckpointError(f"{meta_path}: {e}") from e
 
 
+def expected_tensors(model: nn.Module) -> dict[str, tuple[tuple[int, ...], torch.dtype]]:
+    """Name -> (shape, dtype) of ``model``'s state dict (works on the meta device too)."""
+    return {k: (tuple(v.shape), v.dtype) for k, v in model.state_dict().items()}
+
+
 def load_weights_into(model: nn.Module, folder: Path) -> None:
-    """Load ``folder``'s weights into ``model``, refusing those of another architecture."""
+    """Load ``folder``'s weights into ``model``, refusing those of another architecture (names,
+    shapes and dtypes checked on the file's header before any tensor is read) and non-finite
+    ones."""
     weights_path = folder / WEIGHTS
+    if not weights_path.is_file():
+        raise CheckpointError(f"{weights_path}: missing")
+    check_header(weights_path, expected_tensors(model))
     weights = read_tensors(weights_path)
-    expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
-    found = {k: tuple(v.shape) for k, v in weights.items()}
-    if expected != found:
-        raise CheckpointError(
-            f"{weights_path}: weights of another model ({describe_mismatch(expected, found)})"
-        )
+    require_finite(weights, weights_path)
     model.load_state_dict(weights, strict=True)
+
+
+def _model_on_meta(meta: ModelMeta) -> MTGModel:
+    """The model of ``meta`` built on the meta device: shapes, no memory; CheckpointError when
+    it cannot be built or has more than MAX_PARAMETERS parameters."""
+    try:
+        with torch.device("meta"):
+            model = make_model(meta.model, meta.sensor, meta.task, meta.grid)
+    except (ConfigError, TypeError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{meta.path / META}: cannot rebuild the model: {e}") from e
+    n = sum(p.numel() for p in model.parameters())
+    if n > MAX_PARAMETERS:
+        raise CheckpointError(
+            f"{meta.path / META}: the model it describes has {n:,} parameters, more than the "
+            f"bound {MAX_PARAMETERS:,}"
+        )
+    return model
 
 
 def load_model(path: str | Path, device: str | torch.device = "cpu") -> tuple[MTGModel, ModelMeta]:
@@ -335,19 +461,18 @@ def load_model(path: str | Path, device: str | torch.device = "cpu") -> tuple[MT
     ``meta.grid`` are what it was trained for.
     """
     meta = read_model_meta(path)
-    try:
-        model = make_model(meta.model, meta.sensor, meta.task, meta.grid)
-    except (ConfigError, TypeError, ValueError) as e:
-        raise CheckpointError(f"{meta.path / META}: cannot rebuild the model: {e}") from e
-    rebuilt = model_signature(model.state_dict())
+    shapes = _model_on_meta(meta)
+    rebuilt = model_signature(shapes.state_dict())
+    weights_path = meta.path / WEIGHTS
     if rebuilt != meta.model_signature:
-        weights = read_tensors(meta.path / WEIGHTS)
-        expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
-        found = {k: tuple(v.shape) for k, v in weights.items()}
+        expected = {k: shape for k, (shape, _) in expected_tensors(shapes).items()}
+        found = {k: shape for k, (_, shape) in read_header(weights_path).items()}
         raise CheckpointError(
-            f"{meta.path / WEIGHTS}: the model built from {META} (signature {rebuilt}) differs "
+            f"{weights_path}: the model built from {META} (signature {rebuilt}) differs "
             f"from the saved one ({meta.model_signature}): "
             f"{describe_mismatch(expected, found) or 'unknown'}"
         )
+    check_header(weights_path, expected_tensors(shapes))
+    model = make_model(meta.model, meta.sensor, meta.task, meta.grid)
     load_weights_into(model, meta.path)
     return model.to(device).eval(), meta

@@ -39,6 +39,84 @@ def _positive_ints(cfg: object, names: tuple[str, ...]) -> None:
             raise ConfigError(f"{name} must be positive integer(s), got {value!r}")
 
 
+# Bounds of the sizes a ModelConfig may ask for: a config is untrusted input (a checkpoint's
+# JSON, a user's YAML) and is checked before any layer is allocated. The released sizes
+# (``released_sizes``) use at most 2048-wide layers, 4 convolutions and 1824 columns.
+MAX_WIDTH = 8192  # features of one layer (``*_dim``, ``*_hidden``, ``gru_hidden``, ...)
+MAX_LAYERS = 16  # layers of one MLP or convolution stack
+MAX_HEADS = 64  # attention heads
+MAX_CHANNELS = 1024  # output channels of one convolution
+MAX_KERNEL = 31  # convolution kernel side
+MAX_STRIDE = 64  # convolution stride
+MAX_COLUMNS = 36_000  # range_columns (a 0.01-degree lidar over 360 degrees)
+MAX_POOL = 1024  # range_pool sides
+MAX_VOXELS = 1_000_000  # max_voxels
+MAX_GRID_CELLS = 4096  # BEV pillars along one axis of the region of interest
+MAX_ROI = 1000.0  # [m] largest |bound| of the region of interest
+MAX_STEP_CLIP = 100.0  # [m]
+
+
+def _bounded(name: str, value: int, bound: int) -> None:
+    if value > bound:
+        raise ConfigError(f"ModelConfig.{name} {value:,} exceeds the bound {bound:,}")
+
+
+def _sizes_within_bounds(cfg: ModelConfig) -> None:
+    """ConfigError naming the field and its bound for any size beyond the module's bounds."""
+    for name in ("lidar_dim", "velocity_dim", "cond_dim", "latent_dim", "attention_ff"):
+        _bounded(name, getattr(cfg, name), MAX_WIDTH)
+    _bounded("gru_hidden", cfg.gru_hidden, MAX_WIDTH)
+    for name in (
+        "lidar_hidden",
+        "velocity_hidden",
+        "condition_hidden",
+        "map_hidden",
+        "decoder_hidden",
+        "h0_hidden",
+        "output_hidden",
+        "point_channels",
+    ):
+        widths = getattr(cfg, name)
+        _bounded(f"{name} (layers)", len(widths), MAX_LAYERS)
+        for w in widths:
+            _bounded(name, w, MAX_WIDTH)
+    _bounded("attention_heads", cfg.attention_heads, MAX_HEADS)
+    for name in ("range_convs", "bev_convs"):
+        convs = getattr(cfg, name)
+        _bounded(f"{name} (layers)", len(convs), MAX_LAYERS)
+        for channels, kernel, sr, sc in convs:
+            _bounded(f"{name} channels", channels, MAX_CHANNELS)
+            _bounded(f"{name} kernel", kernel, MAX_KERNEL)
+            _bounded(f"{name} stride", max(sr, sc), MAX_STRIDE)
+    if cfg.range_columns is not None:
+        _bounded("range_columns", cfg.range_columns, MAX_COLUMNS)
+    if cfg.range_pool is not None:
+        _bounded("range_pool", max(cfg.range_pool), MAX_POOL)
+    _bounded("max_voxels", cfg.max_voxels, MAX_VOXELS)
+    _bounded("bev_ground_cells", cfg.bev_ground_cells, MAX_GRID_CELLS)
+    for name in ("roi_x_range", "roi_y_range", "roi_z_range"):
+        lo, hi = getattr(cfg, name)
+        if not (-MAX_ROI <= lo and hi <= MAX_ROI):
+            raise ConfigError(f"ModelConfig.{name} {(lo, hi)} exceeds the bound +-{MAX_ROI:g} m")
+    for name in ("roi_x_range", "roi_y_range"):
+        lo, hi = getattr(cfg, name)
+        cells = (hi - lo) / cfg.bev_resolution
+        if cells > MAX_GRID_CELLS:
+            raise ConfigError(
+                f"ModelConfig.bev_resolution {cfg.bev_resolution:g} m makes {cells:,.0f} pillars "
+                f"along {name}, more than the bound {MAX_GRID_CELLS:,}"
+            )
+        if (hi - lo) / cfg.voxel_size > MAX_VOXELS:
+            raise ConfigError(
+                f"ModelConfig.voxel_size {cfg.voxel_size:g} m makes more than the bound "
+                f"{MAX_VOXELS:,} voxels along {name}"
+            )
+    if cfg.step_clip > MAX_STEP_CLIP:
+        raise ConfigError(
+            f"ModelConfig.step_clip {cfg.step_clip:g} m exceeds the bound {MAX_STEP_CLIP:g} m"
+        )
+
+
 def _increasing(cfg: object, names: tuple[str, ...]) -> None:
     for name in names:
         lo, hi = getattr(cfg, name)
@@ -161,6 +239,7 @@ class ModelConfig:
         if self.range_pool is not None and min(self.range_pool) < 1:
             raise ConfigError(f"range_pool must be positive or null, got {self.range_pool}")
         _increasing(self, ("roi_x_range", "roi_y_range", "roi_z_range"))
+        _sizes_within_bounds(self)
         if self.latent_dim % self.attention_heads:
             raise ConfigError(
                 f"latent_dim ({self.latent_dim}) must be a multiple of attention_heads "

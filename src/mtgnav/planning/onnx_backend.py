@@ -18,7 +18,6 @@ once, in a separate process, into a cache folder (``$MTGNAV_CACHE``, default
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import subprocess
 import sys
@@ -28,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from mtgnav import safe_load
 from mtgnav.errors import MtgnavError
 from mtgnav.generators.api import Generated
 from mtgnav.sensors.scan import Observation, ObservationError
@@ -155,10 +155,9 @@ class OnnxGenerator:
             raise OnnxBackendError(
                 f"{self.path}: no {METADATA_KEY!r} metadata: not written by `mtgnav export`"
             )
-        try:
-            meta = json.loads(props[METADATA_KEY])
-        except json.JSONDecodeError as e:
-            raise OnnxBackendError(f"{self.path}: the {METADATA_KEY!r} metadata is not JSON") from e
+        meta = safe_load.loads_json(
+            props[METADATA_KEY], f"{self.path}: the {METADATA_KEY!r} metadata", OnnxBackendError
+        )
         self.info = OnnxModelInfo.from_metadata(meta, str(self.path))
         names = tuple(i.name for i in self.session.get_inputs())
         outputs = tuple(o.name for o in self.session.get_outputs())

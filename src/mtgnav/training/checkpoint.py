@@ -39,6 +39,7 @@ from torch import nn
 from torch.nn.parallel import DistributedDataParallel
 
 import mtgnav
+from mtgnav import safe_load
 from mtgnav._io import sha256_file
 from mtgnav.config import ConfigError, from_dict, to_dict
 from mtgnav.models.checkpoint import (
@@ -247,10 +248,9 @@ def load_optimizer(optimizer: torch.optim.Optimizer, model: nn.Module, path: str
     meta_path = folder / OPTIMIZER_META
     if not meta_path.is_file():
         raise CheckpointError(f"{meta_path}: missing; this checkpoint cannot resume training")
-    try:
-        meta = json.loads(meta_path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise CheckpointError(f"{meta_path}: unreadable or not valid JSON: {e}") from e
+    meta = safe_load.load_json(meta_path, CheckpointError)
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"{meta_path}: expected a JSON object")
     names = [n for n, _ in model.named_parameters()]
     if meta.get("param_names") != names or meta.get("class") != type(optimizer).__name__:
         raise CheckpointError(

@@ -15,8 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
-
+from mtgnav import safe_load
 from mtgnav.config import ConfigError, apply_overrides, from_dict, read_yaml, to_dict
 from mtgnav.models.checkpoint import V1_MODEL_FIELDS
 from mtgnav.models.config import PRESETS, LossConfig, ModelConfig
@@ -121,7 +120,7 @@ def _variant_of(data: dict[str, Any], overrides: list[str]) -> str:
     for item in overrides:
         key, _, raw = item.partition("=")
         if key.strip() == "variant":
-            variant = yaml.safe_load(raw)
+            variant = safe_load.loads_yaml(raw, f"override {item!r}", ConfigError)
     if not isinstance(variant, str):
         raise ConfigError(f"variant must be a string, got {variant!r}")
     return variant

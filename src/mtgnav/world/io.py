@@ -30,6 +30,7 @@ import numpy as np
 import yaml
 from PIL import Image
 
+from mtgnav import safe_load
 from mtgnav._io import atomic_path, atomic_write_text
 from mtgnav.world.classes import CLASS_NAMES, NUM_CLASSES, Cls
 from mtgnav.world.grid import MapError, SemanticMap
@@ -110,10 +111,7 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     """The YAML mapping in ``path``; MapError if missing, unparsable or not a mapping."""
     if not path.is_file():
         raise MapError(f"{path}: no such file")
-    try:
-        data = yaml.safe_load(path.read_bytes())
-    except (OSError, yaml.YAMLError) as e:
-        raise MapError(f"{path}: cannot read YAML: {e}") from e
+    data = safe_load.load_yaml(path, MapError)
     if not isinstance(data, dict):
         raise MapError(f"{path}: expected a YAML mapping, got {type(data).__name__}")
     return data
