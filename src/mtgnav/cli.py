@@ -143,7 +143,7 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from mtgnav.models.export import export_checkpoint
 
-    meta = export_checkpoint(args.generator, args.out, name=args.name)
+    meta = export_checkpoint(args.generator, args.out, name=args.name, overwrite=args.overwrite)
     print(
         f"wrote {args.out}: {meta['name']}, ONNX opset {meta['opset']}, "
         f"{meta['bytes'] / 1e6:.1f} MB, ONNX Runtime matches torch to {meta['parity_max_abs']:.1e}"
@@ -455,6 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--generator", required=True, help="shipped name or checkpoint folder")
     q.add_argument("--out", required=True, type=Path, help="ONNX file to write, e.g. mtg.onnx")
     q.add_argument("--name", default=None, help="name stored in the file (default: generator)")
+    q.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     q.set_defaults(func=cmd_export)
 
     q = sub.add_parser(

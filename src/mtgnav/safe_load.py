@@ -12,7 +12,9 @@ amount of memory and recursion, and fails with one line naming the file:
   few kilobytes expand to 10^9 strings); a recursive alias is refused outright.
 
 Each function takes ``error``, the caller's ``MtgnavError`` subclass, so a checkpoint's problem
-stays a ``CheckpointError`` and a manifest's a ``DatasetError``.
+stays a ``CheckpointError`` and a manifest's a ``DatasetError``. ``onnx_weights_sha256`` is
+the checksum an exported ONNX file carries of its weights, shared by the writer
+(``mtgnav.models.export``) and the reader (``mtgnav.planning.onnx_backend``).
 """
 
 from __future__ import annotations
@@ -209,3 +211,23 @@ def load_yaml(
 ) -> Any:
     """Plain data of YAML (or JSON) file ``path`` within the bounds; ``error`` names the file."""
     return loads_yaml(read_bounded(path, error, max_bytes), str(path), error)
+
+
+def onnx_weights_sha256(graph: Any) -> str:
+    """Hex SHA-256 of an ONNX graph's weights (its initializers: names, dtypes, shapes and
+    values, sorted by name), whatever their protobuf encoding: written into the metadata by
+    ``mtgnav export`` and verified on load, so that a damaged copy is refused.
+
+    ``graph`` is an ``onnx.GraphProto``.
+    """
+    import hashlib
+
+    import numpy as np
+    from onnx import numpy_helper
+
+    h = hashlib.sha256()
+    for init in sorted(graph.initializer, key=lambda t: t.name):
+        a = np.ascontiguousarray(numpy_helper.to_array(init))
+        h.update(f"{init.name}:{a.dtype.str}:{a.shape};".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()

@@ -24,6 +24,25 @@ from mtgnav.config import ConfigError, from_dict, to_dict
 PROFILE_NAMES = ("sidewalk", "offroad", "legged")  # see world.classes.PROFILES
 
 
+# Bounds of the sizes the specs may ask for: a spec is untrusted input (a config, a manifest, a
+# checkpoint) and sizes every array a dataset, a model and the planner allocate, so it is
+# checked before any of them is.
+MAX_K = 256  # TaskSpec.k, trajectories per frame
+MAX_WAYPOINTS = 1024  # TaskSpec.n_waypoints
+MAX_HORIZON = 1000.0  # [m] TaskSpec.horizon
+MAX_RINGS = 512  # SensorSpec.n_rings
+MAX_COLUMNS = 36_000  # SensorSpec columns: hfov_deg / azimuth_resolution_deg (0.01 deg)
+MAX_SCANS = 64  # SensorSpec.n_scans
+MAX_VELOCITIES = 10_000  # SensorSpec.n_velocities
+MAX_SCAN_VALUES = 16 * 1024 * 1024  # n_scans x n_rings x columns of one observation
+
+
+def _at_most(obj: object, name: str, value: float, bound: float, what: str = "") -> None:
+    if value > bound:
+        label = f"{type(obj).__name__}.{name}"
+        raise ConfigError(f"{label} {value:,}{what} exceeds the bound {bound:,}")
+
+
 def _positive(obj: object, names: tuple[str, ...]) -> None:
     for name in names:
         value = getattr(obj, name)
@@ -84,11 +103,14 @@ class TaskSpec:
 
     def __post_init__(self) -> None:
         _positive_int(self, ("k",))
+        _at_most(self, "k", self.k, MAX_K)
         if isinstance(self.n_waypoints, bool) or not isinstance(self.n_waypoints, int):
             raise ConfigError(f"TaskSpec.n_waypoints must be an integer, got {self.n_waypoints!r}")
         if self.n_waypoints < 2:
             raise ConfigError(f"TaskSpec.n_waypoints must be >= 2, got {self.n_waypoints}")
+        _at_most(self, "n_waypoints", self.n_waypoints, MAX_WAYPOINTS)
         _positive(self, ("horizon", "fov_deg"))
+        _at_most(self, "horizon", self.horizon, MAX_HORIZON, " m")
         if self.fov_deg > 360:
             raise ConfigError(f"TaskSpec.fov_deg must be <= 360, got {self.fov_deg}")
         if self.profile not in PROFILE_NAMES:
@@ -137,6 +159,9 @@ class SensorSpec:
 
     def __post_init__(self) -> None:
         _positive_int(self, ("n_rings", "n_scans", "n_velocities"))
+        _at_most(self, "n_rings", self.n_rings, MAX_RINGS)
+        _at_most(self, "n_scans", self.n_scans, MAX_SCANS)
+        _at_most(self, "n_velocities", self.n_velocities, MAX_VELOCITIES)
         lo, hi = self.elevation_min_deg, self.elevation_max_deg
         if not (-90 < lo <= hi < 90):
             raise ConfigError(
@@ -157,6 +182,19 @@ class SensorSpec:
                 f"hfov_deg {self.hfov_deg}"
             )
         cols = self.hfov_deg / self.azimuth_resolution_deg
+        if cols > MAX_COLUMNS:
+            raise ConfigError(
+                f"SensorSpec.azimuth_resolution_deg {self.azimuth_resolution_deg:g} makes "
+                f"{cols:.4g} columns over hfov_deg {self.hfov_deg:g}, more than the bound "
+                f"{MAX_COLUMNS:,}"
+            )
+        values = self.n_scans * self.n_rings * round(cols)
+        if values > MAX_SCAN_VALUES:
+            raise ConfigError(
+                f"SensorSpec: n_scans x n_rings x columns = {self.n_scans} x {self.n_rings} x "
+                f"{round(cols)} = {values:,} range values per observation, more than the bound "
+                f"{MAX_SCAN_VALUES:,}"
+            )
         if abs(cols - round(cols)) > 1e-6:
             raise ConfigError(
                 f"SensorSpec.hfov_deg ({self.hfov_deg}) must be a multiple of "

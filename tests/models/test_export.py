@@ -137,7 +137,7 @@ def test_failed_parity_writes_nothing_and_keeps_the_old_file(tmp_path, monkeypat
     out.write_bytes(b"old")
     monkeypatch.setattr(ex, "PARITY_ATOL", -1.0)  # no export can pass
     with pytest.raises(ex.ExportError, match="differs from torch"):
-        ex.export_onnx(tiny_model("mtg"), out, name="tiny")
+        ex.export_onnx(tiny_model("mtg"), out, name="tiny", overwrite=True)
     assert out.read_bytes() == b"old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.onnx"]
 

@@ -45,6 +45,14 @@ from mtgnav.world.scene import SceneConfig, build_scene
 log = logging.getLogger(__name__)
 
 
+# Bounds of the counts a build may ask for (from the command line or a config), checked before
+# anything is generated.
+MAX_FRAMES_PER_WORLD = 100_000  # lidar frames driven per world
+MAX_WORLDS = 100_000  # --worlds of `data synth`
+MAX_AREAS = 10_000  # --areas of `data build`
+MAX_WORKERS = 256  # --workers (processes)
+
+
 @dataclass
 class DatasetConfig:
     """Every setting that decides a dataset's content; saved in its manifest.
@@ -80,8 +88,11 @@ class DatasetConfig:
                     f"or null, got {mh}"
                 )
             self.mount_height_range = (float(mh[0]), float(mh[1]))
-        if self.frames_per_world < 1:
-            raise ValueError(f"frames_per_world must be >= 1, got {self.frames_per_world}")
+        if not 1 <= self.frames_per_world <= MAX_FRAMES_PER_WORLD:
+            raise ConfigError(
+                f"DatasetConfig.frames_per_world must lie in 1..{MAX_FRAMES_PER_WORLD:,} (the "
+                f"bound), got {self.frames_per_world:,}"
+            )
         if self.sample_stride < 1:
             raise ConfigError(f"DatasetConfig.sample_stride must be >= 1, got {self.sample_stride}")
         if any(f < 0 for f in self.split) or abs(sum(self.split) - 1.0) > 1e-6:
@@ -333,6 +344,8 @@ def build_dataset(
     if (out / "manifest.json").exists():
         _check_rerun(out, sid, specs)
     writable_dir(out / "worlds", what="--out")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers {workers:,} must lie in 1..{MAX_WORKERS} (the bound)")
     workers = max(1, min(workers or os.cpu_count() or 1, len(specs)))
     jobs = [(s, to_dict(cfg), str(out), sid) for s in specs]
     entries: list[dict[str, Any]] = []
@@ -478,6 +491,8 @@ def synth_specs(n_worlds: int, seed: int) -> list[WorldSpec]:
     """Specs of ``n_worlds`` procedural campuses."""
     if n_worlds < 1:
         raise ConfigError(f"--worlds {n_worlds}: build at least 1 world (3 or more for splits)")
+    if n_worlds > MAX_WORLDS:
+        raise ConfigError(f"--worlds {n_worlds:,} exceeds the bound {MAX_WORLDS:,}")
     return [WorldSpec(f"campus-{i:04d}", world_seed(seed, i)) for i in range(n_worlds)]
 
 
@@ -545,6 +560,8 @@ def area_specs(
     """
     if n_areas < 1:
         raise ConfigError(f"--areas {n_areas}: split the map into at least 1 area (3 for splits)")
+    if n_areas > MAX_AREAS:
+        raise ConfigError(f"--areas {n_areas:,} exceeds the bound {MAX_AREAS:,}")
     guard = task.horizon + AREA_MARGIN
     xmin, xmax, ymin, ymax = world.extent
     stem = Path(map_path).stem

@@ -24,6 +24,9 @@ from mtgnav.figures import choose_frames, render_qualitative
 from mtgnav.generators.api import make_labelled_generators
 from mtgnav.world.classes import CLASS_NAMES
 
+MAX_THREADS = 1024  # --threads: torch threads while timing
+MAX_FIGURE_FRAMES = 100  # --figure-frames: frames per figure kind
+
 
 def environment() -> dict[str, str]:
     """Versions and machine, for the report's settings section."""
@@ -154,6 +157,12 @@ def evaluate_dataset(
         raise ConfigError(f"--max-frames {max_frames}: evaluate at least 1 frame")
     if threads is not None and threads < 1:
         raise ConfigError(f"--threads {threads}: time with at least 1 thread")
+    if threads is not None and threads > MAX_THREADS:
+        raise ConfigError(f"--threads {threads:,} exceeds the bound {MAX_THREADS}")
+    if not 0 <= n_figure_frames <= MAX_FIGURE_FRAMES:
+        raise ConfigError(
+            f"--figure-frames {n_figure_frames:,} must lie in 0..{MAX_FIGURE_FRAMES} (the bound)"
+        )
     out = _prepare_out(Path(out_dir), overwrite)
     # Every generator is made for the dataset's task and sensor: peers take them, a checkpoint
     # trained for others is refused naming the fields; this runs before the shards are read.

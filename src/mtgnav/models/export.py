@@ -21,7 +21,9 @@ B is dynamic. The model file carries, as the JSON value of its metadata property
 (``onnx_metadata``), what a runtime needs and torch would otherwise supply: format and version,
 the input / output names and shapes, the lidar geometry (beam elevations and azimuths), the
 sensor and task specs, the model config, the intensity divisor (255) and the fixed noise of
-deterministic generation (``MTGModel.generate``), and where the weights came from.
+deterministic generation (``MTGModel.generate``), where the weights came from, and
+``weights_sha256``, the checksum of the graph's initializers (``safe_load.onnx_weights_sha256``)
+that the reader verifies (format version 2; version 1 carried none).
 
 The only model change for export: ``nn.AdaptiveMaxPool2d`` (unsupported by both exporters
 when its output size does not divide its input) is swapped, in a copy, for the same pooling
@@ -45,6 +47,7 @@ import torch
 from torch import nn
 
 import mtgnav
+from mtgnav import safe_load
 from mtgnav._io import atomic_path, writable_file
 from mtgnav.config import to_dict
 from mtgnav.errors import MtgnavError
@@ -52,7 +55,7 @@ from mtgnav.models.model import MTGModel
 
 OPSET = 18  # the ONNX opset of exported models (the dynamo exporter needs >= 18)
 FORMAT = "mtgnav-onnx"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the metadata carries weights_sha256
 METADATA_KEY = "mtgnav"
 INPUTS = ("ranges", "intensity", "velocities", "noise")
 OUTPUTS = ("trajectories", "confidence")
@@ -210,6 +213,19 @@ def onnx_metadata(
     }
 
 
+def require_finite_weights(model: nn.Module, name: str) -> None:
+    """ExportError naming the tensors of ``model`` that hold NaN or infinite values."""
+    bad = sorted(
+        k for k, t in model.state_dict().items() if t.is_floating_point() and not t.isfinite().all()
+    )
+    if bad:
+        more = f" and {len(bad) - 5} more" if len(bad) > 5 else ""
+        raise ExportError(
+            f"{name!r}: {len(bad)} tensor(s) hold NaN or infinite weights ({', '.join(bad[:5])}"
+            f"{more}); nothing was written"
+        )
+
+
 def _to_onnx(graph: nn.Module, inputs: dict[str, np.ndarray], opset: int) -> Any:
     """The ModelProto of ``graph`` traced on ``inputs`` with a dynamic batch axis."""
     args = tuple(torch.from_numpy(inputs[n]) for n in INPUTS)
@@ -261,11 +277,13 @@ def export_onnx(
     name: str,
     source: dict[str, Any] | None = None,
     opset: int = OPSET,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Export ``model`` to the ONNX file ``out`` (written atomically) and verify it.
 
     The file is written only when ONNX Runtime reproduces torch's outputs to ``PARITY_ATOL``
-    on a probe batch of two (random noise) and on a batch of one with the fixed noise.
+    on a probe batch of two (random noise) and on a batch of one with the fixed noise. A model
+    with non-finite weights is refused, and so is an existing ``out`` unless ``overwrite``.
     Returns the metadata written, plus "parity_max_abs" (the largest difference seen).
     """
     import onnx
@@ -273,10 +291,14 @@ def export_onnx(
     if opset < 18:
         raise ExportError(f"opset {opset} is too old: the exporter writes opset 18 or newer")
     out = writable_file(out)  # a folder or an unwritable place fails now, not after the export
+    if out.exists() and not overwrite:
+        raise ExportError(f"{out} exists; pass --overwrite to replace it")
+    require_finite_weights(model, name)
     exportable = exportable_copy(model)
     inputs = example_inputs(exportable, batch=2)
     proto = _to_onnx(_Graph(exportable), inputs, opset)
     meta = onnx_metadata(model, name, source=source, opset=opset)
+    meta["weights_sha256"] = safe_load.onnx_weights_sha256(proto.graph)
     entry = proto.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, json.dumps(meta, sort_keys=True)
     proto.producer_name, proto.producer_version = "mtgnav", mtgnav.__version__
@@ -300,11 +322,14 @@ def export_onnx(
 
 
 def export_checkpoint(
-    checkpoint: str | os.PathLike, out: str | os.PathLike, name: str | None = None
+    checkpoint: str | os.PathLike,
+    out: str | os.PathLike,
+    name: str | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
-    """Export a checkpoint folder (or a shipped name: 'mtg', 'mtg1', 'dlow', 'cvae') to ``out``.
-
-    Returns what ``export_onnx`` returns.
+    """Export a checkpoint folder (or a shipped name: 'mtg', 'mtg1', 'dlow', 'cvae') to ``out``
+    (an existing file only with ``overwrite``; a checkpoint with non-finite weights is refused
+    by ``load_model``). Returns what ``export_onnx`` returns.
     """
     from mtgnav.models.checkpoint import load_model
     from mtgnav.models.generator import SHIPPED_NAMES, shipped_checkpoint
@@ -325,4 +350,4 @@ def export_checkpoint(
         "variant": meta.variant,
     }
     name = name or (key if key in SHIPPED_NAMES else meta.variant)  # as LearnedGenerator names it
-    return export_onnx(model, out, name=name, source=source)
+    return export_onnx(model, out, name=name, source=source, overwrite=overwrite)

@@ -65,6 +65,12 @@ LABELS = {
 }
 
 
+# Bounds of the benchmark's counts (command line or config), checked before any world is built.
+MAX_PAIRS = 100_000
+MAX_WORLDS = 10_000
+MAX_WORKERS = 256
+
+
 @dataclass
 class BenchmarkConfig:
     """What the benchmark drives (lengths [m]); the worlds' settings are ``settings``."""
@@ -78,6 +84,10 @@ class BenchmarkConfig:
     def __post_init__(self) -> None:
         if self.pairs < 1:
             raise ConfigError(f"BenchmarkConfig.pairs must be >= 1, got {self.pairs}")
+        if self.pairs > MAX_PAIRS:
+            raise ConfigError(
+                f"BenchmarkConfig.pairs {self.pairs:,} exceeds the bound {MAX_PAIRS:,}"
+            )
         lo, hi = self.distance
         if not 0 < lo <= hi:
             raise ConfigError(f"BenchmarkConfig.distance needs 0 < low <= high, got {lo, hi}")
@@ -133,6 +143,8 @@ def procedural_worlds(n: int, seed: int) -> list[WorldSource]:
 
     if n < 1:
         raise ConfigError(f"--worlds {n}: navigate in at least 1 world")
+    if n > MAX_WORLDS:
+        raise ConfigError(f"--worlds {n:,} exceeds the bound {MAX_WORLDS:,}")
     return [WorldSource(f"bench-{i:02d}", world_seed(seed, i)) for i in range(n)]
 
 
@@ -240,6 +252,8 @@ def run_benchmark(
 ) -> dict[str, Any]:
     """Drive every planner over the pairs; write results.json, runs.csv and table.md into
     ``out``; return the results. Planner names are checked (loaded once) before any driving."""
+    if workers > MAX_WORKERS:
+        raise ConfigError(f"--workers {workers:,} exceeds the bound {MAX_WORKERS}")
     out = writable_dir(out)
     if len(set(planners)) != len(planners):
         raise NavigationError(f"--planner lists a planner twice: {planners}")

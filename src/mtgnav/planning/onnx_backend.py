@@ -34,7 +34,9 @@ from mtgnav.sensors.scan import Observation, ObservationError
 from mtgnav.spec import LidarGeometry, SensorSpec, TaskSpec
 
 FORMAT = "mtgnav-onnx"  # must equal mtgnav.models.export.FORMAT (a test checks)
-FORMAT_VERSIONS = (1,)  # metadata versions this reader understands
+FORMAT_VERSIONS = (2,)  # metadata versions this reader understands (1 carried no checksum)
+MAX_BYTES = 2**31  # an ONNX file (protobuf) is at most 2 GiB
+MAX_NOISE = 1_000_000  # values of one noise input
 METADATA_KEY = "mtgnav"
 INPUTS = ("ranges", "intensity", "velocities", "noise")
 OUTPUTS = ("trajectories", "confidence")
@@ -97,6 +99,8 @@ class OnnxModelInfo:
             sensor = SensorSpec.from_dict(meta["sensor"]) if meta.get("sensor") else SensorSpec()
             task = TaskSpec.from_dict(meta["task"]) if meta.get("task") else TaskSpec()
             noise_shape = tuple(int(n) for n in meta["inputs"]["noise"][1:])
+            if not (noise_shape and min(noise_shape) >= 1 and np.prod(noise_shape) <= MAX_NOISE):
+                raise ValueError(f"noise shape {noise_shape} (at most {MAX_NOISE:,} values)")
             fixed = np.asarray(meta["fixed_noise"], np.float32).reshape(1, *noise_shape)
             return cls(
                 name=str(meta["name"]),
@@ -115,6 +119,68 @@ class OnnxModelInfo:
             )
         except (KeyError, TypeError, ValueError) as e:
             raise OnnxBackendError(f"{where}: malformed mtgnav metadata ({e!r})") from e
+
+    def check(self, where: str) -> None:
+        """OnnxBackendError naming ``where`` and the value unless the metadata agree with
+        themselves: counts and shapes with the specs, a finite positive intensity divisor, a
+        finite fixed noise and a name of printable text."""
+        s, v, k, t = (
+            self.sensor.n_scans,
+            self.sensor.n_velocities,
+            self.task.k,
+            self.task.n_waypoints,
+        )
+        r, w = self.sensor.shape
+        inputs, outputs = self.raw.get("inputs"), self.raw.get("outputs")
+        expected = {
+            "n_scans": (self.n_scans, s),
+            "n_velocities": (self.n_velocities, v),
+            "k": (self.k, k),
+            "n_waypoints": (self.n_waypoints, t),
+            "geometry (rings, columns)": (self.geometry.shape, (r, w)),
+            "inputs.ranges": (
+                inputs.get("ranges") if isinstance(inputs, dict) else None,
+                ["B", s, r, w],
+            ),
+            "inputs.intensity": (
+                inputs.get("intensity") if isinstance(inputs, dict) else None,
+                ["B", s, r, w],
+            ),
+            "inputs.velocities": (
+                inputs.get("velocities") if isinstance(inputs, dict) else None,
+                ["B", v, 2],
+            ),
+            "outputs.trajectories": (
+                outputs.get("trajectories") if isinstance(outputs, dict) else None,
+                ["B", k, t, 2],
+            ),
+            "outputs.confidence": (
+                outputs.get("confidence") if isinstance(outputs, dict) else None,
+                ["B", k],
+            ),
+        }
+        for key, (found, want) in expected.items():
+            if found != want:
+                raise OnnxBackendError(
+                    f"{where}: metadata {key} is {found!r}, but its sensor and task specs make "
+                    f"it {want!r}; the file is damaged or was altered"
+                )
+        if not self.geometry.same_as(self.sensor.geometry()):
+            raise OnnxBackendError(
+                f"{where}: metadata geometry differs from its sensor spec's beam directions"
+            )
+        d = self.intensity_divisor
+        if not (np.isfinite(d) and d > 0):
+            raise OnnxBackendError(
+                f"{where}: metadata intensity_divisor must be finite and > 0, got {d!r}"
+            )
+        if not np.all(np.isfinite(self.fixed_noise)):
+            raise OnnxBackendError(f"{where}: metadata fixed_noise holds NaN or infinite values")
+        if not (0 < len(self.name) <= 200 and self.name.isprintable()):
+            raise OnnxBackendError(
+                f"{where}: metadata name must be 1 to 200 printable characters, got "
+                f"{self.name[:40]!r}"
+            )
 
 
 def _import_ort() -> Any:
@@ -138,27 +204,18 @@ class OnnxGenerator:
         self.path = Path(path)
         if not self.path.is_file():
             raise OnnxBackendError(f"{self.path}: no such ONNX file; make one with `mtgnav export`")
+        data = safe_load.read_bounded(self.path, OnnxBackendError, MAX_BYTES)
+        self.info = self._verified_info(data)
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = max(1, int(threads))
         opts.inter_op_num_threads = 1
         opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         try:
-            self.session = ort.InferenceSession(
-                str(self.path), opts, providers=["CPUExecutionProvider"]
-            )
+            self.session = ort.InferenceSession(data, opts, providers=["CPUExecutionProvider"])
         except Exception as e:  # onnxruntime raises its own types for unreadable files
             first = (str(e).strip().splitlines() or [type(e).__name__])[0]
             raise OnnxBackendError(f"{self.path}: ONNX Runtime cannot load it: {first}") from e
-        props = self.session.get_modelmeta().custom_metadata_map
-        if METADATA_KEY not in props:
-            raise OnnxBackendError(
-                f"{self.path}: no {METADATA_KEY!r} metadata: not written by `mtgnav export`"
-            )
-        meta = safe_load.loads_json(
-            props[METADATA_KEY], f"{self.path}: the {METADATA_KEY!r} metadata", OnnxBackendError
-        )
-        self.info = OnnxModelInfo.from_metadata(meta, str(self.path))
         names = tuple(i.name for i in self.session.get_inputs())
         outputs = tuple(o.name for o in self.session.get_outputs())
         if names != INPUTS or outputs[: len(OUTPUTS)] != OUTPUTS:
@@ -218,6 +275,45 @@ class OnnxGenerator:
             "noise": np.ascontiguousarray(noise),
         }
 
+    def _verified_info(self, data: bytes) -> OnnxModelInfo:
+        """The parsed ``"mtgnav"`` metadata of the ONNX file's bytes ``data`` after checking its
+        values (``OnnxModelInfo.check``) and that the weights' checksum it records matches the
+        graph's initializers: a damaged copy or altered weights are refused before ONNX Runtime
+        sees the file."""
+        import onnx
+        from google.protobuf.message import DecodeError
+
+        try:
+            proto = onnx.load_model_from_string(data)
+        except (DecodeError, ValueError, RuntimeError) as e:
+            first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+            raise OnnxBackendError(
+                f"{self.path}: cannot load it: not an ONNX model ({first})"
+            ) from e
+        props = {p.key: p.value for p in proto.metadata_props}
+        if METADATA_KEY not in props:
+            raise OnnxBackendError(
+                f"{self.path}: no {METADATA_KEY!r} metadata: not written by `mtgnav export`"
+            )
+        meta = safe_load.loads_json(
+            props[METADATA_KEY], f"{self.path}: the {METADATA_KEY!r} metadata", OnnxBackendError
+        )
+        if not isinstance(meta, dict):
+            raise OnnxBackendError(f"{self.path}: the {METADATA_KEY!r} metadata is not an object")
+        info = OnnxModelInfo.from_metadata(meta, str(self.path))
+        info.check(str(self.path))
+        recorded = meta.get("weights_sha256")
+        try:
+            actual = safe_load.onnx_weights_sha256(proto.graph)
+        except (ValueError, TypeError) as e:
+            raise OnnxBackendError(f"{self.path}: unreadable weights ({e})") from e
+        if recorded != actual:
+            raise OnnxBackendError(
+                f"{self.path}: the weights' checksum differs from the one recorded at export; "
+                "the file is damaged or was altered (export it again)"
+            )
+        return info
+
     def run(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """Run the graph on a batch: (trajectories (B, K, T, 2), confidence (B, K))."""
         trajectories, confidence = self.session.run(list(OUTPUTS), inputs)
@@ -249,7 +345,8 @@ def cache_dir() -> Path:
 def pretrained_onnx(name: str, checkpoint: str | os.PathLike | None = None) -> Path:
     """The ONNX file of a shipped model (or of ``checkpoint``), exported once and cached.
 
-    The cache key is a hash of the checkpoint's files, so new weights get a new export. The
+    The cache key is a hash of the checkpoint's files and the export format version, so new
+    weights (or a new format) get a new export. The
     export runs ``mtgnav export`` in a child process: torch is loaded there, never here.
     """
     folder = Path(checkpoint) if checkpoint is not None else SHIPPED / name
@@ -259,7 +356,7 @@ def pretrained_onnx(name: str, checkpoint: str | os.PathLike | None = None) -> P
             f"no checkpoint for {name!r} at {folder}: pass a checkpoint folder or a shipped name "
             f"({sorted(p.name for p in SHIPPED.iterdir() if (p / 'checkpoint.json').is_file())})"
         )
-    digest = hashlib.sha256()
+    digest = hashlib.sha256(f"format {FORMAT_VERSIONS[-1]}".encode())
     for f in sorted(folder.iterdir()):
         if f.is_file() and not f.name.startswith("."):
             digest.update(f.name.encode() + b"\0" + f.read_bytes())

@@ -23,6 +23,13 @@ from mtgnav.training.augment import AugmentConfig
 
 DEFAULT_VARIANT = "mtg"
 
+# Bounds of TrainConfig's sizes and counts (a config is untrusted input), checked before any
+# batch, worker or step is allocated.
+MAX_BATCH_SIZE = 65_536
+MAX_WORKERS = 256  # DataLoader processes
+MAX_EPOCHS = 1_000_000
+MAX_STEPS = 1_000_000_000
+
 
 def _preset(name: str) -> tuple[ModelConfig, LossConfig]:
     if name not in PRESETS:
@@ -83,6 +90,18 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         _preset(self.variant)
+        for name, bound in (
+            ("batch_size", MAX_BATCH_SIZE),
+            ("num_workers", MAX_WORKERS),
+            ("epochs", MAX_EPOCHS),
+            ("max_steps", MAX_STEPS),
+            ("val_every", MAX_EPOCHS),
+            ("log_every", MAX_STEPS),
+            ("checkpoint_every", MAX_STEPS),
+        ):
+            value = getattr(self, name)
+            if value is not None and value > bound:
+                raise ConfigError(f"TrainConfig.{name} {value:,} exceeds the bound {bound:,}")
         for name in ("epochs", "batch_size", "val_every", "log_every"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")

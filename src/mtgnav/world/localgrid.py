@@ -13,7 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mtgnav.config import ConfigError
 from mtgnav.world.grid import GridFrame, SemanticMap, local_grid_points, sample_field
+
+MAX_CELLS = 4_000_000  # local-grid cells (a 400 m square at 0.2 m); one field per sample
 
 
 @dataclass(frozen=True)
@@ -25,11 +28,25 @@ class LocalGridConfig:
     resolution: float = 0.2
 
     def __post_init__(self) -> None:
-        if self.resolution <= 0:
-            raise ValueError(f"local grid resolution must be positive, got {self.resolution}")
+        if not (np.isfinite(self.resolution) and self.resolution > 0):
+            raise ConfigError(
+                f"LocalGridConfig.resolution (local grid) must be positive, got {self.resolution}"
+            )
         for name, (lo, hi) in (("x_range", self.x_range), ("y_range", self.y_range)):
-            if not hi > lo:
-                raise ValueError(f"local grid {name} must be increasing, got {(lo, hi)}")
+            if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+                raise ConfigError(
+                    f"LocalGridConfig.{name} (local grid) must be increasing, got {(lo, hi)}"
+                )
+        cells = (
+            (self.x_range[1] - self.x_range[0])
+            / self.resolution
+            * ((self.y_range[1] - self.y_range[0]) / self.resolution)
+        )
+        if cells > MAX_CELLS:
+            raise ConfigError(
+                f"LocalGridConfig: {cells:.4g} cells at resolution {self.resolution} m, more than "
+                f"the bound {MAX_CELLS:,}"
+            )
 
     @property
     def shape(self) -> tuple[int, int]:

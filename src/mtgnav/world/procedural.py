@@ -23,6 +23,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import minimum_spanning_tree
 
+from mtgnav.config import ConfigError
 from mtgnav.world.classes import Cls
 from mtgnav.world.grid import SemanticMap
 
@@ -72,6 +73,13 @@ _DENSITIES = (
     "alley_density",
     "hall_density",
 )
+
+
+# Bounds of a campus: it is generated from a user's numbers (``world generate --size``, a
+# dataset config), and its grid and object counts follow from them.
+MAX_SIZE_M = 5000.0  # [m] per side
+MAX_CELLS = 64_000_000  # grid cells (64 MB of classes; 800 m x 800 m at 0.1 m)
+MAX_DENSITY = 1000.0  # objects per hectare
 
 
 @dataclass
@@ -125,35 +133,67 @@ class CampusConfig:
 
     def __post_init__(self) -> None:
         if len(self.size_m) != 2 or not all(math.isfinite(s) and s >= 40.0 for s in self.size_m):
-            raise ValueError(
-                f"size_m must be two finite extents of at least 40 m, got {self.size_m}"
+            raise ConfigError(
+                "CampusConfig.size_m must be two finite extents of at least 40 m, got "
+                f"{self.size_m}"
+            )
+        if max(self.size_m) > MAX_SIZE_M:
+            raise ConfigError(
+                f"CampusConfig.size_m {self.size_m} exceeds the bound {MAX_SIZE_M:g} m per side"
             )
         if not (math.isfinite(self.resolution) and 0.0 < self.resolution <= 0.5):
-            raise ValueError(f"resolution must lie in (0, 0.5] m, got {self.resolution}")
+            raise ConfigError(
+                f"CampusConfig.resolution must lie in (0, 0.5] m, got {self.resolution}"
+            )
+        cells = (self.size_m[0] / self.resolution) * (self.size_m[1] / self.resolution)
+        if cells > MAX_CELLS:
+            raise ConfigError(
+                f"CampusConfig: size_m {self.size_m} at resolution {self.resolution} m makes "
+                f"{cells:,.0f} cells, more than the bound {MAX_CELLS:,}"
+            )
         for name in _RANGES:
             lo, hi = getattr(self, name)
             if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
-                raise ValueError(f"{name} must be a range 0 < low <= high, got {(lo, hi)}")
+                raise ConfigError(
+                    f"CampusConfig.{name} must be a range 0 < low <= high, got {(lo, hi)}"
+                )
         if self.curb_width[0] < self.resolution:
-            raise ValueError(
-                f"curb_width {self.curb_width} must be at least one cell ({self.resolution} m) "
+            raise ConfigError(
+                f"CampusConfig.curb_width {self.curb_width} must be at least one cell "
+                f"({self.resolution} m) "
                 "so that every road stays fenced by curb cells"
             )
         for name in _PROBABILITIES:
             if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
+                raise ConfigError(
+                    f"CampusConfig.{name} must lie in [0, 1], got {getattr(self, name)}"
+                )
         for name in _DENSITIES:
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0.0):
-                raise ValueError(f"{name} must be a finite density >= 0, got {getattr(self, name)}")
+                raise ConfigError(
+                    f"CampusConfig.{name} must be a finite density >= 0, got {getattr(self, name)}"
+                )
+            if getattr(self, name) > MAX_DENSITY:
+                raise ConfigError(
+                    f"CampusConfig.{name} {getattr(self, name):g} exceeds the bound "
+                    f"{MAX_DENSITY:g} per hectare"
+                )
         if not self.road_spacing >= 30.0:
-            raise ValueError(f"road_spacing must be at least 30 m, got {self.road_spacing}")
+            raise ConfigError(
+                f"CampusConfig.road_spacing must be at least 30 m, got {self.road_spacing}"
+            )
         if not self.crosswalk_spacing > 0.0:
-            raise ValueError(f"crosswalk_spacing must be positive, got {self.crosswalk_spacing}")
+            raise ConfigError(
+                f"CampusConfig.crosswalk_spacing must be positive, got {self.crosswalk_spacing}"
+            )
         if not self.max_path_length >= 5.0:
-            raise ValueError(f"max_path_length must be at least 5 m, got {self.max_path_length}")
+            raise ConfigError(
+                f"CampusConfig.max_path_length must be at least 5 m, got {self.max_path_length}"
+            )
         if not 0.0 <= self.road_angle_jitter_deg <= 30.0:
-            raise ValueError(
-                f"road_angle_jitter_deg must lie in [0, 30], got {self.road_angle_jitter_deg}"
+            raise ConfigError(
+                "CampusConfig.road_angle_jitter_deg must lie in [0, 30], got "
+                f"{self.road_angle_jitter_deg}"
             )
 
 
