@@ -165,3 +165,22 @@ def test_backend_refuses_foreign_files_and_mismatched_inputs(tmp_path):
     a = gen.generate(observation(SENSOR), rng=np.random.default_rng(0)).trajectories
     b = gen.generate(observation(SENSOR), rng=np.random.default_rng(0)).trajectories
     np.testing.assert_array_equal(a, b)  # numpy draws the noise: seeded, reproducible
+
+
+def test_export_refuses_non_finite_weights_and_writes_nothing(tmp_path):
+    model = tiny_model("mtg")
+    with torch.no_grad():
+        model.velocity[0].weight[0, 0] = float("inf")
+    with pytest.raises(ex.ExportError, match=r"1 tensor\(s\) hold NaN or infinite weights \(velo"):
+        ex.export_onnx(model, tmp_path / "inf.onnx", name="inf")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_replaces_a_file_only_when_asked(tmp_path):
+    out = tmp_path / "m.onnx"
+    out.write_bytes(b"keep me")
+    with pytest.raises(ex.ExportError, match="exists; pass --overwrite to replace it"):
+        ex.export_onnx(tiny_model("mtg"), out, name="tiny")
+    assert out.read_bytes() == b"keep me"
+    ex.export_onnx(tiny_model("mtg"), out, name="tiny", overwrite=True)
+    assert ob.load_onnx_generator(out).name == "tiny"
