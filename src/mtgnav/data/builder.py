@@ -339,13 +339,13 @@ def build_dataset(
     out = Path(out)
     if not specs:
         raise ConfigError(f"{out}: no worlds to build (ask for at least one world or area)")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers {workers:,} must lie in 1..{MAX_WORKERS} (the bound)")
     settings = to_dict(cfg) | ({"source": extra} if extra else {})
     sid = settings_hash(settings)
     if (out / "manifest.json").exists():
         _check_rerun(out, sid, specs)
     writable_dir(out / "worlds", what="--out")
-    if workers is not None and not 1 <= workers <= MAX_WORKERS:
-        raise ConfigError(f"--workers {workers:,} must lie in 1..{MAX_WORKERS} (the bound)")
     workers = max(1, min(workers or os.cpu_count() or 1, len(specs)))
     jobs = [(s, to_dict(cfg), str(out), sid) for s in specs]
     entries: list[dict[str, Any]] = []
