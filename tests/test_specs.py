@@ -134,3 +134,30 @@ def test_a_manifest_from_before_the_specs_reads_as_its_specs():
     del settings["robot"]["lidar_rate"]
     with pytest.raises(DatasetError, match="old/manifest.json.*lidar_rate"):
         manifest_specs({"settings": settings}, "old/manifest.json")
+
+
+@pytest.mark.parametrize(
+    "cls, fields, message",
+    [
+        (TaskSpec, {"k": 10**9}, "TaskSpec.k 1,000,000,000 exceeds the bound 256"),
+        (TaskSpec, {"n_waypoints": 10**6}, "TaskSpec.n_waypoints 1,000,000 exceeds the bound"),
+        (TaskSpec, {"horizon": 1e9}, "TaskSpec.horizon 1,000,000,000.0 m exceeds the bound"),
+        (SensorSpec, {"azimuth_resolution_deg": 1e-9}, r"3\.6e\+11 columns over hfov_deg 360"),
+        (SensorSpec, {"azimuth_resolution_deg": 1e-300}, "more than the bound 36,000"),
+        (SensorSpec, {"n_rings": 10**12}, "SensorSpec.n_rings 1,000,000,000,000 exceeds"),
+        (SensorSpec, {"n_scans": 100, "n_velocities": 400}, "SensorSpec.n_scans 100 exceeds"),
+        (
+            SensorSpec,
+            {"n_rings": 512, "azimuth_resolution_deg": 0.01, "n_scans": 3},
+            "range values per observation, more than the bound",
+        ),
+    ],
+)
+def test_spec_sizes_are_bounded_before_anything_is_allocated(cls, fields, message):
+    with pytest.raises(ConfigError, match=message):
+        cls(**fields)
+
+
+def test_the_bounds_leave_real_sensors_and_tasks_alone():
+    SensorSpec(n_rings=128, azimuth_resolution_deg=0.1)  # an OS1-128 at 3600 columns
+    TaskSpec(k=20, n_waypoints=32, horizon=30.0)

@@ -79,3 +79,19 @@ def test_a_model_copy_of_a_spec_is_refused_naming_the_dataset_setting():
         train_config_from_data({"variant": "mtg"}, ["model.mount_height=0.9"])
     with pytest.raises(ConfigError, match=r"model.k .*task.k"):
         config_for_variant("mtg", model={"k": 3})
+
+
+@pytest.mark.parametrize(
+    "field, value, bound",
+    [
+        ("batch_size", 10**9, "65,536"),
+        ("num_workers", 10**6, "256"),
+        ("epochs", 10**12, "1,000,000"),
+        ("max_steps", 10**12, "1,000,000,000"),
+    ],
+)
+def test_counts_beyond_their_bound_are_refused_naming_the_bound(field, value, bound):
+    with pytest.raises(
+        ConfigError, match=f"TrainConfig.{field} {value:,} exceeds the bound {bound}"
+    ):
+        config_for_variant("mtg", **{field: value})
