@@ -283,8 +283,16 @@ def test_eval_refuses_a_million_threads(tiny_dataset, tmp_path, capsys):
     assert not out.exists()
 
 
-def test_navigate_benchmark_refuses_a_billion_worlds(tmp_path, capsys):
+@pytest.mark.parametrize(
+    "extra, expected",
+    [
+        (["--worlds", 10**9], "--worlds 1,000,000,000 exceeds the bound 10,000"),
+        (["--worlds", 1, "--workers", 10**6], "--workers 1,000,000 exceeds the bound 256"),
+        (["--worlds", 1, "--pairs", 10**9], "pairs 1,000,000,000 exceeds the bound 100,000"),
+    ],
+)
+def test_navigate_benchmark_refuses_giant_counts(tmp_path, capsys, extra, expected):
     out = tmp_path / "bench"
-    argv = ["navigate", "benchmark", "--worlds", 10**9, "--planner", "straight", "--out", out]
-    fails(argv, capsys, "--worlds 1,000,000,000 exceeds the bound 10,000")
+    argv = ["navigate", "benchmark", *extra, "--planner", "straight", "--out", out]
+    fails(argv, capsys, expected)
     assert not out.exists()

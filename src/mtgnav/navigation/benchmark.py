@@ -137,6 +137,12 @@ def dataset_worlds(root: str | os.PathLike) -> tuple[list[WorldSource], WorldSet
     return sources, settings
 
 
+def check_workers(workers: int) -> None:
+    """ConfigError unless ``workers`` (processes) is within MAX_WORKERS."""
+    if workers > MAX_WORKERS:
+        raise ConfigError(f"--workers {workers:,} exceeds the bound {MAX_WORKERS}")
+
+
 def procedural_worlds(n: int, seed: int) -> list[WorldSource]:
     """``n`` fresh campuses seeded ``world_seed(seed, i)``."""
     from mtgnav.data.builder import world_seed
@@ -252,8 +258,7 @@ def run_benchmark(
 ) -> dict[str, Any]:
     """Drive every planner over the pairs; write results.json, runs.csv and table.md into
     ``out``; return the results. Planner names are checked (loaded once) before any driving."""
-    if workers > MAX_WORKERS:
-        raise ConfigError(f"--workers {workers:,} exceeds the bound {MAX_WORKERS}")
+    check_workers(workers)
     out = writable_dir(out)
     if len(set(planners)) != len(planners):
         raise NavigationError(f"--planner lists a planner twice: {planners}")

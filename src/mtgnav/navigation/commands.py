@@ -23,6 +23,7 @@ from mtgnav.navigation.benchmark import (
     BenchmarkConfig,
     WorldSource,
     _finite,
+    check_workers,
     dataset_worlds,
     make_planner,
     procedural_worlds,
@@ -124,6 +125,7 @@ def benchmark_command(
     """The benchmark of ``navigation.benchmark`` with the CLI's choices; see the module doc."""
     if (data is None) == (worlds is None) and not quick:
         raise NavigationError("give one of --data DIR (its test worlds) or --worlds N")
+    check_workers(workers)
     if data is not None and quick:
         raise NavigationError("--quick drives in its own small world; leave out --data")
     base = BenchmarkConfig.quick() if quick else BenchmarkConfig()
