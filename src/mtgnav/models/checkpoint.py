@@ -261,12 +261,16 @@ def _verify_file(path: Path, rec: Mapping[str, Any]) -> None:
         raise CheckpointError(f"{path}: checksum mismatch; the file is corrupt or was altered")
 
 
-# safetensors dtype names of the floating-point tensors a model's weights may be stored in.
-FLOAT_DTYPES = {
-    "F16": torch.float16,
-    "BF16": torch.bfloat16,
-    "F32": torch.float32,
-    "F64": torch.float64,
+# safetensors dtype names a model's floating-point weights may be stored in (loading casts),
+# and those of its integer buffers, which must match exactly.
+FLOAT_DTYPES = frozenset({"F16", "BF16", "F32", "F64"})
+_INT_NAMES = {
+    torch.int64: "I64",
+    torch.int32: "I32",
+    torch.int16: "I16",
+    torch.int8: "I8",
+    torch.uint8: "U8",
+    torch.bool: "BOOL",
 }
 MAX_HEADER_BYTES = 16 * 1024 * 1024  # a safetensors header (JSON) of many thousand tensors
 MAX_PARAMETERS = 250_000_000  # 1 GB of float32; the released sizes have 30 million
@@ -328,16 +332,6 @@ def check_header(
             f"{listed}{more}"
         )
     return header
-
-
-_INT_NAMES = {
-    torch.int64: "I64",
-    torch.int32: "I32",
-    torch.int16: "I16",
-    torch.int8: "I8",
-    torch.uint8: "U8",
-    torch.bool: "BOOL",
-}
 
 
 def _fits(stored: str, want: torch.dtype) -> bool:
