@@ -69,12 +69,15 @@ def cmd_data_stats(args: argparse.Namespace) -> int:
 
 def cmd_world_generate(args: argparse.Namespace) -> int:
     from mtgnav._io import writable_file
-    from mtgnav.config import from_dict
+    from mtgnav.config import ConfigError, from_dict
     from mtgnav.figures import save_map_preview
     from mtgnav.world.io import save_semantic_map
     from mtgnav.world.procedural import CampusConfig, generate_campus
 
-    cfg = from_dict(CampusConfig, {"size_m": [args.size, args.size]}, where=f"--size {args.size:g}")
+    try:
+        cfg = from_dict(CampusConfig, {"size_m": [args.size, args.size]})
+    except ConfigError as e:
+        raise ConfigError(f"--size {args.size:g}: {e}") from e
     writable_file(args.out)
     m = generate_campus(cfg, args.seed)
     save_semantic_map(m, args.out)
