@@ -105,7 +105,9 @@ class MTGDataset(Dataset):
         settings = self.manifest["settings"]
         self.task, self.sensor = manifest_specs(self.manifest, self.root / "manifest.json")
         self.lidar_geometry = self.sensor.geometry()
-        self.grid = from_dict(LocalGridConfig, settings["grid"])
+        self.grid = from_dict(
+            LocalGridConfig, settings["grid"], where=f"{self.root / 'manifest.json'} settings.grid"
+        )
         self.profile = self.task.profile
         names = (
             [w["name"] for w in self.manifest["worlds"]]
