@@ -409,7 +409,7 @@ def test_corrupt_files(tmp_path, demo):
         load_semantic_map(tmp_path / "nat.yaml")
 
     (tmp_path / "broken.yaml").write_text("image: [1, 2\nresolution: 0.1\n")
-    with pytest.raises(MapError, match=r"broken\.yaml: cannot read YAML"):
+    with pytest.raises(MapError, match=r"broken\.yaml: not valid YAML"):
         load_map(tmp_path / "broken.yaml")
     (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
     with pytest.raises(MapError, match=r"list\.yaml: expected a YAML mapping"):
