@@ -82,12 +82,15 @@ def cmd_data_stats(args: argparse.Namespace) -> int:
 
 def cmd_world_generate(args: argparse.Namespace) -> int:
     from mtgnav._io import removed_on_error, writable_file
-    from mtgnav.config import from_dict
+    from mtgnav.config import ConfigError, from_dict
     from mtgnav.figures import save_map_preview
     from mtgnav.world.io import save_semantic_map
     from mtgnav.world.procedural import CampusConfig, generate_campus
 
-    cfg = from_dict(CampusConfig, {"size_m": [args.size, args.size]}, where=f"--size {args.size:g}")
+    try:
+        cfg = from_dict(CampusConfig, {"size_m": [args.size, args.size]})
+    except ConfigError as e:
+        raise ConfigError(f"--size {args.size:g}: {e}") from e
     writable_file(args.out)
     m = generate_campus(cfg, args.seed)
     preview = args.out.with_suffix(".preview.png")
@@ -158,7 +161,7 @@ def cmd_quickstart(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from mtgnav.models.export import export_checkpoint
 
-    meta = export_checkpoint(args.generator, args.out, name=args.name)
+    meta = export_checkpoint(args.generator, args.out, name=args.name, overwrite=args.overwrite)
     print(
         f"wrote {args.out}: {meta['name']}, ONNX opset {meta['opset']}, "
         f"{meta['bytes'] / 1e6:.1f} MB, ONNX Runtime matches torch to {meta['parity_max_abs']:.1e}"
@@ -520,6 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--generator", required=True, help="shipped name or checkpoint folder")
     q.add_argument("--out", required=True, type=Path, help="ONNX file to write, e.g. mtg.onnx")
     q.add_argument("--name", default=None, help="name stored in the file (default: generator)")
+    q.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     q.set_defaults(func=cmd_export)
 
     q = sub.add_parser(

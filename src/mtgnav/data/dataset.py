@@ -32,6 +32,7 @@ from mtgnav.data.format import (
     manifest_id,
     read_manifest,
     read_shard,
+    shard_path,
     verify_shard,
 )
 from mtgnav.generators.frame import EvalFrame
@@ -104,7 +105,9 @@ class MTGDataset(Dataset):
         settings = self.manifest["settings"]
         self.task, self.sensor = manifest_specs(self.manifest, self.root / "manifest.json")
         self.lidar_geometry = self.sensor.geometry()
-        self.grid = from_dict(LocalGridConfig, settings["grid"])
+        self.grid = from_dict(
+            LocalGridConfig, settings["grid"], where=f"{self.root / 'manifest.json'} settings.grid"
+        )
         self.profile = self.task.profile
         names = (
             [w["name"] for w in self.manifest["worlds"]]
@@ -115,7 +118,7 @@ class MTGDataset(Dataset):
         self.shards: list[Shard] = []
         for name in names:
             entry = by_name[name]
-            path = verify_shard(self.root, entry) if verify else self.root / entry["file"]
+            path = verify_shard(self.root, entry) if verify else shard_path(self.root, entry)
             self.shards.append(read_shard(path))
         self._sdf: list[np.ndarray | None] = [
             s.world.signed_distance_field(self.profile) if fields else None for s in self.shards

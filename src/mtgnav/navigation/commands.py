@@ -24,6 +24,7 @@ from mtgnav.navigation.benchmark import (
     BenchmarkConfig,
     WorldSource,
     _finite,
+    check_workers,
     dataset_worlds,
     make_planner,
     procedural_worlds,
@@ -151,6 +152,7 @@ def benchmark_command(
     with that planner's lidar (the quick 1-degree lidar fits no shipped model)."""
     if (data is None) == (worlds is None) and not quick:
         raise NavigationError("give one of --data DIR (its test worlds) or --worlds N")
+    check_workers(workers)
     if data is not None and quick:
         raise NavigationError("--quick drives in its own small world; leave out --data")
     base = BenchmarkConfig.quick() if quick else BenchmarkConfig()
