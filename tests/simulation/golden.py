@@ -1,7 +1,7 @@
 """The data drives pinned by ``data/drive_golden.json``: which drives, and their fingerprint.
 
 Recorded from the data drive as it was before the vehicle was shared with the closed loop
-(commit 79e1b3e); rewrite it (``python tests/simulation/golden.py``) only for a change to the
+(commit 79e1b3e); rewrite it (``cd tests/simulation && python golden.py``) only for a change to the
 drives that is meant, as it changes the dataset id of every build.
 """
 
@@ -9,20 +9,16 @@ from __future__ import annotations
 
 import hashlib
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
+from sim_worlds import grid_campus
 
-sys.path.insert(0, str(Path(__file__).parent))
-
-from conftest import grid_campus  # noqa: E402
-
-from mtgnav.config import to_dict  # noqa: E402
-from mtgnav.data.format import settings_hash  # noqa: E402
-from mtgnav.simulation.drive import RobotConfig, drive  # noqa: E402
-from mtgnav.spec import SensorSpec, TaskSpec  # noqa: E402
-from mtgnav.world.procedural import CampusConfig, generate_campus  # noqa: E402
+from mtgnav.config import to_dict
+from mtgnav.data.format import settings_hash
+from mtgnav.simulation.drive import RobotConfig, drive
+from mtgnav.spec import SensorSpec, TaskSpec
+from mtgnav.world.procedural import CampusConfig, generate_campus
 
 GOLDEN = Path(__file__).parent / "data" / "drive_golden.json"
 SAMPLES = 40  # poses and odometry readings stored verbatim per drive
