@@ -17,11 +17,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from mtgnav.config import ConfigError
 from mtgnav.groundtruth.planner import Costmap, build_costmap, dijkstra, string_pull, trace_path
+from mtgnav.simulation.vehicle import (
+    VehicleConfig,
+    data_vehicle,
+    follow_route,
+    point_at,
+    turn_speed_cap,
+)
 from mtgnav.spec import SensorSpec, TaskSpec
 from mtgnav.world.grid import MapError, SemanticMap
 
@@ -31,7 +37,13 @@ _GOAL_TOLERANCE = 0.5  # [m] a route that ends in a stop is done this close to i
 @dataclass
 class RobotConfig:
     """Motion, noise and routing of the simulated robot (SI units: m, s, rad); its sensor
-    timing is the ``SensorSpec``'s, its profile and radius the ``TaskSpec``'s."""
+    timing is the ``SensorSpec``'s, its profile and radius the ``TaskSpec``'s.
+
+    Its limits, noise and lookahead are its ``vehicle``'s (the ``VehicleConfig`` shared with
+    the closed loop, with the data drives' follower settings ``DATA_FOLLOWER`` and the top
+    cruise speed as its speed limit). They stay keys of this config because the dataset id
+    hashes them as they are.
+    """
 
     speed_range: tuple[float, float] = (1.0, 2.0)  # cruise speed [m/s]
     speed_change_interval: float = 5.0  # mean time between cruise speed changes [s]
@@ -79,6 +91,19 @@ class RobotConfig:
         if min(self.odom_noise) < 0 or min(self.process_noise) < 0:
             fail("odom_noise and process_noise must be >= 0")
 
+    @property
+    def vehicle(self) -> VehicleConfig:
+        """The data drives' vehicle: these limits and noise, the data follower."""
+        return data_vehicle(
+            max_speed=self.speed_range[1],
+            max_accel=self.max_accel,
+            max_yaw_rate=self.max_yaw_rate,
+            max_yaw_accel=self.max_yaw_accel,
+            process_noise=self.process_noise,
+            odom_noise=self.odom_noise,
+            lookahead=self.lookahead,
+        )
+
     def check_sensor(self, sensor: SensorSpec) -> None:
         """Raise ConfigError unless the simulation can produce ``sensor``'s timing: whole ticks
         per scan and odometry period, and ``n_velocities`` readings before the first scan."""
@@ -117,110 +142,6 @@ class Drive:
     odom: np.ndarray
     lidar_t: np.ndarray
     lidar_poses: np.ndarray
-
-
-@numba.njit(cache=True)
-def _follow(
-    route,
-    v_cap,
-    stop_at_end,
-    horizon,
-    k,
-    state,
-    poses,
-    vel,
-    v_target,
-    stopped,
-    noise,
-    dt,
-    lookahead,
-    max_w,
-    max_acc,
-    max_alpha,
-    goal_tol,
-):
-    """Pure pursuit along ``route`` (P, 2) from tick k; fills poses/vel; returns (k, progress).
-
-    ``v_cap`` (P,) is the turn speed limit at each route point; the robot brakes ahead of it.
-
-    Returns at the last tick, when a route that continues has <= ``horizon`` m left (so that
-    the caller can append the next one), or when a route with ``stop_at_end`` is finished and
-    the robot stands still at its end.
-    """
-    n_ticks = poses.shape[0]
-    p = route.shape[0]
-    s = np.zeros(p)
-    for j in range(1, p):
-        s[j] = s[j - 1] + math.hypot(route[j, 0] - route[j - 1, 0], route[j, 1] - route[j - 1, 1])
-    x, y, yaw, v, w = state[0], state[1], state[2], state[3], state[4]
-    idx = 0
-    turning = False  # turning in place until the lookahead point is nearly straight ahead
-    while k < n_ticks - 1:
-        best = idx
-        bd = np.inf
-        j = idx
-        while j < p and s[j] <= s[idx] + lookahead + 1.0:
-            d = (route[j, 0] - x) ** 2 + (route[j, 1] - y) ** 2
-            if d < bd:
-                bd = d
-                best = j
-            j += 1
-        idx = best
-        remaining = s[p - 1] - s[idx]
-        if stop_at_end:
-            if remaining < goal_tol and v < 0.05:
-                break
-        elif remaining <= horizon:
-            break
-        j = idx
-        while j < p - 1 and s[j] < s[idx] + lookahead:
-            j += 1
-        dx = route[j, 0] - x
-        dy = route[j, 1] - y
-        lx = math.cos(yaw) * dx + math.sin(yaw) * dy
-        ly = -math.sin(yaw) * dx + math.cos(yaw) * dy
-        alpha = math.atan2(ly, lx)
-        kappa = 0.0
-        # Turn in place when the lookahead point is behind (or well off to a side while
-        # nearly at rest), until it is almost straight ahead.
-        enter = 0.25 * math.pi if v < 0.3 else 0.5 * math.pi
-        turning = abs(alpha) > (0.15 * math.pi if turning else enter)
-        spin = False
-        if stopped[k] or (stop_at_end and remaining < goal_tol):
-            v_cmd = 0.0
-        elif turning:
-            v_cmd = 0.0
-            spin = True
-        else:
-            kappa = 2.0 * ly / max(lx * lx + ly * ly, 1e-6)
-            v_cmd = v_target[k] * math.cos(alpha)
-            if abs(kappa) > 1e-9:
-                v_cmd = min(v_cmd, max_w / abs(kappa))
-            j = idx
-            while j < p and s[j] <= s[idx] + lookahead + v_target[k] ** 2 / (2.0 * max_acc):
-                ahead = max(s[j] - s[idx] - lookahead, 0.0)
-                v_cmd = min(v_cmd, math.sqrt(v_cap[j] ** 2 + 2.0 * max_acc * ahead))
-                j += 1
-            if stop_at_end:
-                v_cmd = min(v_cmd, math.sqrt(2.0 * max_acc * max(remaining - 0.5 * goal_tol, 0.0)))
-        v += min(max(v_cmd - v, -max_acc * dt), max_acc * dt)
-        w_cmd = math.copysign(max_w, alpha) if spin else v * kappa
-        w_cmd = min(max(w_cmd, -max_w), max_w)
-        w += min(max(w_cmd - w, -max_alpha * dt), max_alpha * dt)
-        ve = max(v + noise[k, 0], 0.0)
-        we = w + noise[k, 1]
-        vel[k, 0] = ve
-        vel[k, 1] = we
-        mid = yaw + 0.5 * we * dt
-        x += ve * math.cos(mid) * dt
-        y += ve * math.sin(mid) * dt
-        yaw = math.atan2(math.sin(yaw + we * dt), math.cos(yaw + we * dt))
-        k += 1
-        poses[k, 0] = x
-        poses[k, 1] = y
-        poses[k, 2] = yaw
-    state[0], state[1], state[2], state[3], state[4] = x, y, yaw, v, w
-    return k, idx
 
 
 class _Router:
@@ -370,11 +291,13 @@ def drive(
     state = np.array([route[0, 0], route[0, 1], yaw0, v_target[0], 0.0])
     horizon = cfg.lookahead + cfg.speed_range[1] ** 2 / (2 * cfg.max_accel) + 1.0
     stop_at_end, pending = False, route
+    vehicle = cfg.vehicle
+    limits, follower = vehicle.limits(), vehicle.follower()
     k = 0
     while k < n_ticks - 1:
-        k, idx = _follow(
+        k, idx = follow_route(
             route,
-            _turn_speed_cap(route, cfg.lookahead, cfg.max_yaw_rate),
+            turn_speed_cap(route, _arc(route), cfg.lookahead, cfg.max_yaw_rate),
             stop_at_end,
             horizon,
             k,
@@ -385,10 +308,9 @@ def drive(
             stopped,
             noise,
             dt,
-            cfg.lookahead,
-            cfg.max_yaw_rate,
-            cfg.max_accel,
-            cfg.max_yaw_accel,
+            limits,
+            follower,
+            vehicle.noise_at_rest,
             _GOAL_TOLERANCE,
         )
         if k >= n_ticks - 1:
@@ -417,12 +339,7 @@ def _densify(pts: np.ndarray, step: float) -> np.ndarray:
     """Polyline (K, 2) resampled to points at most ``step`` apart, keeping both ends."""
     s = _arc(pts)
     q = np.linspace(0.0, s[-1], max(int(np.ceil(s[-1] / step)), 1) + 1)
-    return _point_at(pts, s, q)
-
-
-def _point_at(pts: np.ndarray, s: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Points (Q, 2) at arc lengths q (Q,) along a polyline (K, 2) with arc lengths s (K,)."""
-    return np.stack([np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])], axis=-1)
+    return point_at(pts, s, q)
 
 
 def _arc(pts: np.ndarray) -> np.ndarray:
@@ -438,18 +355,3 @@ def _goes_ahead(route: np.ndarray, heading: float, dist: float) -> bool:
         return True
     dev = np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - heading)))
     return bool(np.all(np.abs(dev) <= np.radians(100.0)))
-
-
-def _turn_speed_cap(route: np.ndarray, chord: float, max_w: float) -> np.ndarray:
-    """Speed limit (P,) [m/s] that keeps the yaw rate within max_w through the route's turns.
-
-    Curvature at each point = heading change between the chords to the points ``chord`` m
-    before and after it, divided by ``chord``: the scale at which pure pursuit smooths turns.
-    """
-    s = _arc(route)
-    before, after = _point_at(route, s, s - chord), _point_at(route, s, s + chord)
-    h0 = np.arctan2(route[:, 1] - before[:, 1], route[:, 0] - before[:, 0])
-    h1 = np.arctan2(after[:, 1] - route[:, 1], after[:, 0] - route[:, 0])
-    turn = np.abs(np.angle(np.exp(1j * (h1 - h0))))
-    turn[(s < chord) | (s > s[-1] - chord)] = 0.0  # a chord would be cut short
-    return max_w * chord / np.maximum(turn, 1e-6)
