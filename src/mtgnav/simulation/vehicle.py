@@ -228,7 +228,8 @@ def _nearest(path, s, idx, x, y, window):
 
 @numba.njit(cache=True)
 def _projection(path, s, idx, x, y):
-    """Arc length [m] of (x, y)'s projection on the path segments either side of ``idx``."""
+    """(arc length [m], distance [m]) of (x, y)'s projection on the path segments either side
+    of ``idx``."""
     best_s = s[idx]
     best_d = (path[idx, 0] - x) ** 2 + (path[idx, 1] - y) ** 2
     for a in (idx - 1, idx):
@@ -243,7 +244,7 @@ def _projection(path, s, idx, x, y):
         d = (px - x) ** 2 + (py - y) ** 2
         if d < best_d:
             best_d, best_s = d, s[a] + t * (s[a + 1] - s[a])
-    return best_s
+    return best_s, math.sqrt(best_d)
 
 
 @numba.njit(cache=True)
@@ -260,7 +261,7 @@ def _command(path, s, cap, idx, x, y, yaw, v, speed, turning, stop_rel, lim, fol
     max_w, max_acc = lim[1], lim[2]
     look = min(max(v * fol[2], fol[1]), fol[0])
     if fol[3] > 0.5:
-        s0 = _projection(path, s, idx, x, y)
+        s0 = _projection(path, s, idx, x, y)[0]
         a = min(s0 + look, s[idx] + stop_rel, s[p - 1])
         j = idx
         while j < p - 2 and s[j + 1] < a:
@@ -368,7 +369,7 @@ def pursuit_command(
     if len(p) < 2 or s[-1] < 1e-9:
         return 0.0, 0.0, False
     i = pursuit.index = int(_nearest(p, s, pursuit.index, x, y, cfg.lookahead + 1.0))
-    s0 = float(_projection(p, s, i, x, y)) if cfg.from_projection else float(s[i])
+    s0 = float(_projection(p, s, i, x, y)[0]) if cfg.from_projection else float(s[i])
     corners = pursuit.corners
     ahead = (corners >= s0 + _REACHED) & ((corners >= s0 + 0.15) | (v >= 0.05))
     pursuit.corners = corners = corners[ahead]
@@ -379,7 +380,7 @@ def pursuit_command(
     stop = float(corners[0]) if len(corners) else end
     v_cmd, w_cmd, turning, _ = _command(
         p, s, pursuit.cap, i, x, y, yaw, v, cfg.max_speed if speed is None else speed,
-        pursuit.turning, stop - float(s[i]), cfg.limits(), cfg.follower(), dt,
+        pursuit.turning, stop - float(s[i]) - v * dt, cfg.limits(), cfg.follower(), dt,
     )  # fmt: skip
     pursuit.turning = bool(turning)
     return float(v_cmd), float(w_cmd), pursuit.turning
