@@ -249,13 +249,12 @@ def _projection(path, s, idx, x, y):
 
 @numba.njit(cache=True)
 def _command(path, s, cap, idx, x, y, yaw, v, speed, turning, stop_rel, lim, fol, dt):
-    """(v_cmd, w_cmd, turning, s0) towards the path from the robot at (x, y, yaw) moving at v.
+    """(v_cmd, w_cmd, turning) towards the path from the robot at (x, y, yaw) moving at v.
 
     ``speed``: the cruise speed; ``stop_rel``: how far [m] (arc) past point ``idx`` to stop
     and not aim past (inf: nowhere); ``cap`` (P,): each point's turn speed limit; ``lim`` =
-    (max_v, max_w, max_acc, max_alpha); ``fol``: ``VehicleConfig.follower()``. ``s0`` is
-    the arc length the lookahead is measured from. The yaw rate command steers with the speed
-    the robot has after this tick's acceleration.
+    (max_v, max_w, max_acc, max_alpha); ``fol``: ``VehicleConfig.follower()``. The yaw rate
+    command steers with the speed the robot has after this tick's acceleration.
     """
     p = path.shape[0]
     max_w, max_acc = lim[1], lim[2]
@@ -287,7 +286,7 @@ def _command(path, s, cap, idx, x, y, yaw, v, speed, turning, stop_rel, lim, fol
         rate = max_w
         if fol[8] > 0.5:
             rate = min(max_w, math.sqrt(2.0 * lim[3] * max(abs(alpha) - 0.5 * fol[6], 0.0)))
-        return 0.0, math.copysign(rate, alpha), True, s0
+        return 0.0, math.copysign(rate, alpha), True
     kappa = 2.0 * ly / max(lx * lx + ly * ly, 1e-6)
     v_cmd = speed * math.cos(alpha)
     if abs(kappa) > 1e-9:
@@ -298,7 +297,7 @@ def _command(path, s, cap, idx, x, y, yaw, v, speed, turning, stop_rel, lim, fol
         v_cmd = min(v_cmd, math.sqrt(cap[j] ** 2 + 2.0 * max_acc * ahead))
         j += 1
     v_cmd = min(v_cmd, math.sqrt(2.0 * max_acc * max(stop_rel - (s0 - s[idx]), 0.0)))
-    return v_cmd, _accelerate(v, v_cmd, lim[0], max_acc, dt) * kappa, False, s0
+    return v_cmd, _accelerate(v, v_cmd, lim[0], max_acc, dt) * kappa, False
 
 
 def step(
@@ -340,7 +339,8 @@ class Pursuit:
         return float(self.s[-1] - self.s[self.index])
 
     def prepare(self, cfg: VehicleConfig) -> None:
-        """Compute the turn speed limits and corners for ``cfg`` (once per path)."""
+        """Compute the turn speed limits and corners for ``cfg`` (once: a path is followed
+        with one config)."""
         if self.cap is None:
             self.cap = turn_speed_cap(self.path, self.s, cfg.turn_chord, cfg.max_yaw_rate)
             self.corners = path_corners(self.path, self.s, cfg.turn_chord, cfg.corner_deg)
@@ -378,7 +378,8 @@ def pursuit_command(
         pursuit.turning = False
         return 0.0, 0.0, False
     stop = float(corners[0]) if len(corners) else end
-    v_cmd, w_cmd, turning, _ = _command(
+    # The stop is brought forward by this tick's travel: braking starts a tick late otherwise.
+    v_cmd, w_cmd, turning = _command(
         p, s, pursuit.cap, i, x, y, yaw, v, cfg.max_speed if speed is None else speed,
         pursuit.turning, stop - float(s[i]) - v * dt, cfg.limits(), cfg.follower(), dt,
     )  # fmt: skip
@@ -425,7 +426,7 @@ def follow_route(
         elif remaining <= horizon:
             break
         stop_rel = remaining - 0.5 * goal_tol if stop_at_end else np.inf
-        v_cmd, w_cmd, turning, _ = _command(
+        v_cmd, w_cmd, turning = _command(
             route, s, cap, idx, x, y, yaw, v, v_target[k], turning, stop_rel, lim, fol, dt
         )
         if stopped[k] or (stop_at_end and remaining < goal_tol):
