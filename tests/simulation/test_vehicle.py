@@ -148,6 +148,8 @@ def test_the_robot_stops_on_a_corner_and_turns_there_instead_of_cutting_it():
     pursuit.prepare(QUIET)
     assert pursuit.corners == pytest.approx([4.0])
     assert len(path_corners(S_SHAPE, arc_length(S_SHAPE), 0.5, 30.0)) == 0  # smooth: none
+    mild = dense([[0, 0], [4, 0], [8, 2]])  # a 27-degree bend: slowed for, no stop
+    assert len(path_corners(mild, arc_length(mild), 0.5, QUIET.corner_deg)) == 0
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.5 * math.pi, math.pi, -2.5])

@@ -60,7 +60,7 @@ class VehicleConfig:
     align_deg: float = 4.0  # a spin in place ends with the target this close to the heading
     spin_brake: bool = True  # slow the spin so as to stop facing the target
     turn_chord: float = 0.5  # [m] the scale at which path turns are measured
-    corner_deg: float = 30.0  # stop and turn in place where the path turns more (180: never)
+    corner_deg: float = 60.0  # stop and turn in place where the path turns more (180: never)
 
     def __post_init__(self) -> None:
         positive = ("max_speed", "max_accel", "max_yaw_rate", "max_yaw_accel", "lookahead")
