@@ -200,12 +200,29 @@ def cmd_navigate(args: argparse.Namespace) -> int:
     from mtgnav.navigation.commands import navigate_command
     from mtgnav.navigation.world import NavigationError
 
-    if args.world is None or args.planner is None or len(args.planner) != 1:
-        raise NavigationError("navigate needs --world SEED|MAP and one --planner (or: benchmark)")
-    result = navigate_command(
-        args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz, args.seed,
-        args.config, args.set,
-    )  # fmt: skip
+    if args.planner is None or len(args.planner) != 1:
+        raise NavigationError("navigate needs one --planner (or: benchmark)")
+    if args.pair is not None:
+        if args.world is not None or args.start is not None or args.goal is not None:
+            raise NavigationError(
+                "--pair replays a benchmark pair: give --worlds N or --data DIR (with the "
+                "benchmark's --seed and --pairs), not --world, --start or --goal"
+            )
+        from mtgnav.navigation.commands import replay_pair_command
+
+        result = replay_pair_command(
+            args.pair, args.planner[0], args.out, args.worlds, args.pairs, args.seed, args.data,
+            args.config, args.set, args.replan_hz,
+        )  # fmt: skip
+    else:
+        if args.world is None:
+            raise NavigationError("navigate needs --world SEED|MAP (or --pair N, or: benchmark)")
+        if args.worlds is not None or args.pairs is not None or args.data is not None:
+            raise NavigationError("--worlds, --pairs and --data go with --pair N (or benchmark)")
+        result = navigate_command(
+            args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz,
+            0 if args.seed is None else args.seed, args.config, args.set,
+        )  # fmt: skip
     r = result["run"]
     print(
         f"{r['planner']}: {r['outcome']} after {r['time_s']:.1f} s, {r['distance_m']:.1f} m driven "
@@ -560,8 +577,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     nav.add_argument("--goal", type=_pair, metavar="X,Y", help="goal, map frame [m]")
     nav.add_argument(
-        "--seed", type=int, default=0, help="scene, pedestrians, noise (and the pair if drawn)"
+        "--seed",
+        type=int,
+        default=None,
+        help="scene, pedestrians, noise (and the pair if drawn; default 0); with --pair: the "
+        "benchmark's seed (default 1)",
     )
+    nav.add_argument(
+        "--pair", type=int, help="replay pair N of the benchmark (--worlds/--data, --pairs, --seed)"
+    )
+    nav.add_argument("--worlds", type=int, help="with --pair: the benchmark's --worlds")
+    nav.add_argument("--pairs", type=int, help="with --pair: the benchmark's --pairs")
+    nav.add_argument("--data", type=Path, help="with --pair: the benchmark's --data")
     nav.add_argument("--out", type=Path, help="output folder (run.json, run.gif, run.mcap)")
     _navigate_options(nav)
     nav.set_defaults(func=cmd_navigate)

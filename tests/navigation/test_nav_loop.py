@@ -9,7 +9,8 @@ from nav_worlds import hand_map, settings
 
 from mtgnav.navigation import NavConfig, NavWorld, navigate
 from mtgnav.navigation.benchmark import make_planner
-from mtgnav.navigation.loop import avoid_dead_ends, run_outcome
+from mtgnav.navigation.loop import Contacts, run_outcome
+from mtgnav.planning.navigator import NavigatorConfig
 from mtgnav.spec import SensorSpec
 from mtgnav.world.classes import Cls
 from mtgnav.world.people import Crowd
@@ -20,8 +21,8 @@ QUICK = NavConfig(min_timeout=30.0)
 def test_straight_to_the_goal_reaches_it_along_a_clear_lane(lane):
     run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0)
     assert run.outcome == "reached" and run.success
-    assert run.final_distance <= QUICK.goal_radius
-    assert run.distance == pytest.approx(28.0 - QUICK.goal_radius, abs=0.5)
+    assert run.final_distance <= QUICK.navigator.goal_radius
+    assert run.distance == pytest.approx(28.0 - QUICK.navigator.goal_radius, abs=0.5)
     assert sum(run.nt_distance.values()) == 0.0
     assert {p.status for p in run.plans} == {"ok"}
     # replanning at 1 Hz on a 3 Hz lidar: one plan every 3 scans, about one per second
@@ -41,7 +42,7 @@ def test_a_goal_behind_the_robot_is_first_faced_by_turning_in_place(lane):
 
 
 def test_a_robot_walled_in_turns_round_in_steps_then_gives_up_as_stuck(room):
-    cfg = NavConfig(recovery_turn_deg=90.0, max_recovery_deg=360.0)
+    cfg = NavConfig(navigator=NavigatorConfig(recovery_turn_deg=90.0, max_recovery_deg=360.0))
     run = navigate(room, make_planner("straight", room), (6.0, 6.0, 0.0), (6.0, 20.0), cfg, 0,
                    shortest=20.0)  # fmt: skip
     assert run.outcome == "stuck"
@@ -101,11 +102,12 @@ def test_the_robot_brakes_and_turns_away_before_a_person_standing_on_the_lane(la
 def test_how_a_run_ends(lane, room):
     cfg = NavConfig()
     goal = np.array([33.0, 6.0])
-    nobody, no_nt = Crowd.empty(), dict.fromkeys(["road", "grass", "curb", "other"], 0.0)
+    no_nt = dict.fromkeys(["road", "grass", "curb", "other"], 0.0)
 
-    def outcome(world, xy, v=1.0, t=1.0, crowd=nobody, nt=no_nt, yaw=0.0):
+    def outcome(world, xy, v=1.0, t=1.0, crowd=None, nt=no_nt, yaw=0.0):
         pose = np.array([*xy, yaw], float)
-        return run_outcome(world, crowd, pose, goal, t, v, nt, 100.0, cfg)
+        contacts = Contacts(crowd or Crowd.empty(), world.settings.task.robot_radius)
+        return run_outcome(world, contacts, pose, goal, t, v, nt, 100.0, cfg)
 
     assert outcome(lane, (10.0, 6.0)) is None
     assert outcome(lane, (31.5, 6.0)) == "reached"  # within 2 m
@@ -114,14 +116,40 @@ def test_how_a_run_ends(lane, room):
     assert outcome(lane, (10.0, 6.0), crowd=person_at(10.5, 6.0)) == "pedestrian"
     assert outcome(lane, (10.0, 6.0), v=0.0, crowd=person_at(10.5, 6.0)) is None  # at rest
     assert outcome(lane, (10.0, 6.0), crowd=person_at(10.5, 6.0), yaw=math.pi) is None  # behind
-    walker = Crowd(np.array([[[20.0, 6.0], [0.0, 6.0]]]), np.array([1.5]), np.array([0.3]),
-                   np.array([1.7]), np.array([10.0 - 0.5 - 1.5]), np.zeros(1, bool))  # fmt: skip
-    assert walker.positions(1.0)[0] == pytest.approx([10.5, 6.0])  # walking west into the robot
-    assert outcome(lane, (10.0, 6.0), v=1.0, crowd=walker) is None  # it walks in faster
-    assert outcome(lane, (10.0, 6.0), v=2.0, crowd=walker) == "pedestrian"
+    assert outcome(lane, (10.0, 6.0), v=1.0, crowd=walker()) is None  # it walks in faster
+    assert outcome(lane, (10.0, 6.0), v=2.0, crowd=walker()) == "pedestrian"
     assert outcome(lane, (-0.5, 6.0)) == "left_map"
     assert outcome(lane, (10.0, 6.0), nt=no_nt | {"road": 20.0}) == "off_route"
     assert outcome(lane, (10.0, 6.0), t=100.0) == "timeout"
+
+
+def walker() -> Crowd:
+    """One person walking west at 1.5 m/s along y = 6, at (10.5, 6) at t = 1 s."""
+    return Crowd(np.array([[[20.0, 6.0], [0.0, 6.0]]]), np.array([1.5]), np.array([0.3]),
+                 np.array([1.7]), np.array([10.0 - 0.5 - 1.5]), np.zeros(1, bool))  # fmt: skip
+
+
+def test_a_pedestrian_contact_is_judged_once_at_first_contact(lane):
+    radius = lane.settings.task.robot_radius
+    person = person_at(10.5, 6.0)
+    east, west = np.array([10.0, 6.0, 0.0]), np.array([10.0, 6.0, math.pi])
+    # touched first while backing off (facing away): not the robot's fault, and creeping on
+    # towards the person during the same contact is not judged again
+    contacts = Contacts(person, radius)
+    assert not contacts.fault(1.0, west, 1.0)
+    assert not contacts.fault(1.1, east, 1.0)
+    assert contacts.other == 1
+    # a new contact, moving towards the person: the robot's fault
+    assert Contacts(person, radius).fault(1.0, east, 1.0)
+
+
+def test_contacts_while_standing_are_counted_apart_and_do_not_end_the_run(lane):
+    radius = lane.settings.task.robot_radius
+    contacts = Contacts(walker(), radius)
+    assert not contacts.fault(1.0, np.array([10.0, 6.0, 0.0]), 0.0)
+    assert contacts.standing == 1 and contacts.other == 0
+    assert not contacts.fault(1.1, np.array([10.0, 6.0, 0.0]), 0.0)  # the same contact
+    assert contacts.standing == 1
 
 
 def test_a_shipped_model_drives_through_the_planner_on_its_own_lidar():
@@ -134,19 +162,8 @@ def test_a_shipped_model_drives_through_the_planner_on_its_own_lidar():
     assert run.outcome == "reached"
 
 
-def test_paths_into_a_remembered_dead_end_are_passed_over_while_another_is_clear():
-    ends = np.array([[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0]])
-    free = np.zeros(3, bool)
-    dead = [np.array([11.0, 1.0])]  # 1.4 m from the first path's end
-    assert avoid_dead_ends(ends, free, dead, 2.0).tolist() == [True, False, False]
-    assert avoid_dead_ends(ends, free, dead, 1.0).tolist() == [False, False, False]
-    assert avoid_dead_ends(ends, free, [], 2.0).tolist() == [False, False, False]
-    only = np.array([False, True, True])  # the dead end's path is the only clear one: kept
-    assert avoid_dead_ends(ends, only, dead, 2.0).tolist() == [False, True, True]
-
-
 def test_a_slower_replanning_rate_plans_every_n_th_scan(lane):
-    cfg = NavConfig(replan_hz=0.2, min_timeout=30.0)
+    cfg = NavConfig(navigator=NavigatorConfig(replan_hz=0.2), min_timeout=30.0)
     run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), cfg, 0)
     assert run.outcome == "reached"
     assert np.allclose(np.diff([p.t for p in run.plans]), 5.0, atol=1e-6)  # every 15th scan

@@ -284,6 +284,10 @@ class RandomPeer:
         self.cfg = cfg or RandomConfig()
         self.rng = np.random.default_rng(self.cfg.seed)
 
+    def reset(self) -> None:
+        """Restart the random stream (a fresh peer's)."""
+        self.rng = np.random.default_rng(self.cfg.seed)
+
     def generate(self, obs: Observation) -> Generated:
         t = self.task
         k, d, half = t.k, t.horizon, t.half_fov

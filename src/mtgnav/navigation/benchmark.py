@@ -6,8 +6,10 @@ shards) or fresh procedural campuses (``--worlds N``: world i is seeded
 dataset's worlds, seed 0). Pairs are drawn per world (``world.sample_pairs``) from the
 benchmark seed; each pair carries the seed of its run (pedestrians, sensor and motion noise),
 the same for every planner. Each pair runs all planners in one worker process, each planner
-from a fresh generator (its own random stream restarts), so results do not depend on the
-number of workers or their order.
+reset to a fresh state (its own random stream restarts), so results do not depend on the
+number of workers or their order. Learned planners run with one torch and one numba thread
+(``pin_threads``) in-process and in workers alike; a worker loads each learned generator once
+and ``Planner.reset`` restarts it for every run.
 
 Writes ``results.json`` (config, seeds, pairs, per-planner summary, every run),
 ``runs.csv`` (one row per run) and ``table.md``.
@@ -43,6 +45,7 @@ from mtgnav.navigation.world import (
     sample_pairs,
 )
 from mtgnav.planning import Planner, PlannerConfig, SafetyConfig
+from mtgnav.planning.navigator import Navigator
 from mtgnav.spec import SensorSpec
 from mtgnav.world.grid import SemanticMap
 from mtgnav.world.procedural import CampusConfig
@@ -151,9 +154,27 @@ def make_planner(name: str, world: NavWorld) -> Planner:
     elif name == "straight":
         gen = StraightToGoal(task)
     else:
-        gen = Planner(name, sensor=sensor, task=task).generator
+        key = (name, repr(sensor), repr(task))
+        if key not in _GENERATORS:  # loaded once per process, reset per run
+            _GENERATORS.clear()
+            _GENERATORS[key] = Planner(name, sensor=sensor, task=task).generator
+        gen = _GENERATORS[key]
+        if hasattr(gen, "threads"):
+            gen.threads = 1  # pinned, whatever the number of workers
     config = PlannerConfig(safety=SafetyConfig(ignore_within=task.robot_radius))
     return Planner(gen, sensor=sensor, task=task, config=config)
+
+
+_GENERATORS: dict[tuple[str, str, str], Any] = {}  # per process: the last learned generator
+
+
+def pin_threads() -> None:
+    """One torch and one numba thread: a run's result does not depend on the thread count."""
+    import numba
+    import torch
+
+    numba.set_num_threads(1)
+    torch.set_num_threads(1)
 
 
 def run_row(planner: str, pair: Pair, index: int, run: NavRun, max_speed: float) -> dict[str, Any]:
@@ -171,6 +192,8 @@ def run_row(planner: str, pair: Pair, index: int, run: NavRun, max_speed: float)
         "straight_m": round(pair.straight, 3),
         "final_distance_m": round(run.final_distance, 3),
         "nt_m": round(sum(run.nt_distance.values()), 3),
+        "revisited_share": round(run.revisited_share, 4),
+        "contacts_standing": run.contacts_standing,
     }
     for c in NT_CLASSES:
         row[f"nt_{c}_m"] = round(run.nt_distance[c], 3)
@@ -195,25 +218,30 @@ def _world(source: WorldSource, settings: WorldSettings) -> NavWorld:
     return _WORLDS[key]
 
 
+_NAVIGATORS: dict[tuple[str, str, int, str], Navigator] = {}  # per process, in one world
+
+
+def _navigator(name: str, source: WorldSource, world: NavWorld, nav: NavConfig) -> Navigator:
+    """The process's navigator of planner ``name`` in ``world`` (``navigate`` resets it)."""
+    key = (name, source.name, source.seed, repr(nav.navigator))
+    if key not in _NAVIGATORS:
+        if any(k[1:3] != key[1:3] for k in _NAVIGATORS):
+            _NAVIGATORS.clear()
+        _NAVIGATORS[key] = Navigator(make_planner(name, world), nav.navigator)
+    return _NAVIGATORS[key]
+
+
 def _run_pair(job) -> list[tuple[dict[str, Any], list[float]]]:
     """All planners on one pair: (row, latencies) per planner."""
     source, settings, nav, pair, index, planners = job
     world = _world(source, settings)
     out = []
     for name in planners:
-        run = navigate(world, make_planner(name, world), pair.start, pair.goal, nav, pair.seed,
-                       shortest=pair.shortest)  # fmt: skip
+        run = navigate(world, _navigator(name, source, world, nav), pair.start, pair.goal, nav,
+                       pair.seed, shortest=pair.shortest)  # fmt: skip
         row = run_row(name, pair, index, run, nav.motion.max_speed)
         out.append((row, [p.latency_ms for p in run.plans]))
     return out
-
-
-def _worker_init() -> None:
-    import numba
-    import torch
-
-    numba.set_num_threads(1)
-    torch.set_num_threads(1)
 
 
 def draw_pairs(sources: list[WorldSource], cfg: BenchmarkConfig) -> list[tuple[WorldSource, Pair]]:
@@ -251,12 +279,13 @@ def run_benchmark(
     results: list[list[tuple[dict[str, Any], list[float]]]] = [[] for _ in jobs]
     bar = tqdm(total=len(jobs) * len(planners), desc="runs", unit="run", disable=not progress)
     if workers <= 1:
+        pin_threads()
         for i, job in enumerate(jobs):
             results[i] = _run_pair(job)
             bar.update(len(planners))
     else:
         ctx = mp.get_context("spawn")
-        with ctx.Pool(min(workers, len(jobs)), initializer=_worker_init) as pool:
+        with ctx.Pool(min(workers, len(jobs)), initializer=pin_threads) as pool:
             for i, res in enumerate(pool.imap(_run_pair, jobs)):
                 results[i] = res
                 bar.update(len(planners))
@@ -323,9 +352,10 @@ def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
     """The per-planner summary as a Markdown table."""
     head = (
         "| Method | Success | Collisions /km | NT /km | road / grass / curb /km | SPL "
-        "| Path / shortest | Time to goal [s] | Replans /run | Plan latency [ms] | BARN |"
+        "| Path / shortest | Revisited | Time to goal [s] | Replans /run | Plan latency [ms] "
+        "| BARN |"
     )
-    lines = [head, "|" + "---|" * 11]
+    lines = [head, "|" + "---|" * 12]
     for name, s in summary.items():
         by = s["nt_per_km_by_class"]
         lines.append(
@@ -333,7 +363,8 @@ def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
             f"({round(s['success_rate'] * s['runs'])}/{s['runs']}) "
             f"| {_fmt(s['collisions_per_km'], 1)} | {_fmt(s['nt_per_km'], 0)} "
             f"| {_fmt(by['road'], 0)} / {_fmt(by['grass'], 0)} / {_fmt(by['curb'], 0)} "
-            f"| {_fmt(s['spl'])} | {_fmt(s['path_ratio'])} | {_fmt(s['time_to_goal_s'], 0)} "
+            f"| {_fmt(s['spl'])} | {_fmt(s['path_ratio'])} | {_fmt(s['revisited_share'])} "
+            f"| {_fmt(s['time_to_goal_s'], 0)} "
             f"| {_fmt(s['replans_per_run'], 0)} "
             f"| {_fmt(s['latency_ms_median'], 1)} ({_fmt(s['latency_ms_p90'], 1)}) "
             f"| {_fmt(s['barn'], 3)} |"

@@ -24,7 +24,9 @@ from mtgnav.navigation.benchmark import (
     WorldSource,
     _finite,
     dataset_worlds,
+    draw_pairs,
     make_planner,
+    pin_threads,
     procedural_worlds,
     run_benchmark,
     run_row,
@@ -69,7 +71,7 @@ def navigate_command(
         raise NavigationError("give both --start and --goal, or neither (a pair is then drawn)")
     cfg = _config(NavConfig, config, sets)
     if replan_hz is not None:
-        cfg = from_dict(NavConfig, to_dict(cfg) | {"replan_hz": replan_hz}, where="--replan-hz")
+        cfg = _with_replan_hz(cfg, replan_hz)
     out_dir = writable_dir(out) if out is not None else None
     settings = settings or WorldSettings()
     nav_world = NavWorld.build(load_world_map(world, settings), settings, seed)
@@ -78,16 +80,37 @@ def navigate_command(
     else:
         shortest = nav_world.shortest_length(np.asarray(start[:2]), np.asarray(goal))
         pair = Pair(nav_world.map.name, tuple(start), tuple(goal), round(shortest, 3), seed)
+    return _drive_one(nav_world, world, planner, pair, cfg, out_dir, progress)
+
+
+def _with_replan_hz(cfg: NavConfig, replan_hz: float) -> NavConfig:
+    data = to_dict(cfg)
+    data["navigator"]["replan_hz"] = replan_hz
+    return from_dict(NavConfig, data, where="--replan-hz")
+
+
+def _drive_one(
+    nav_world: NavWorld,
+    world: str,
+    planner: str,
+    pair: Pair,
+    cfg: NavConfig,
+    out_dir: Path | None,
+    progress: bool,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """One recorded run of ``planner`` on ``pair``; writes run.json, .gif, .mcap to ``out_dir``."""
     run = navigate(nav_world, make_planner(planner, nav_world), pair.start, pair.goal, cfg,
                    pair.seed, shortest=pair.shortest, record=out_dir is not None,
                    progress=progress)  # fmt: skip
     result = {
+        **(extra or {}),
         "world": world,
         "planner": planner,
         "start": list(pair.start),
         "goal": list(pair.goal),
         "seed": pair.seed,
-        "run": run_row(planner, pair, 0, run, cfg.motion.max_speed),
+        "run": run_row(planner, pair, (extra or {}).get("pair", 0), run, cfg.motion.max_speed),
         "plan_statuses": _statuses(run),
         "config": to_dict(cfg),
     }
@@ -96,6 +119,61 @@ def navigate_command(
         render_gif(run, nav_world, pair.goal, out_dir / "run.gif", title=planner)
         write_mcap(run, nav_world, pair.goal, out_dir / "run.mcap")
     return result
+
+
+def replay_pair_command(
+    index: int,
+    planner: str,
+    out: str | os.PathLike | None,
+    worlds: int | None = None,
+    pairs: int | None = None,
+    seed: int | None = None,
+    data: str | os.PathLike | None = None,
+    config: str | os.PathLike | None = None,
+    sets: list[str] | None = None,
+    replan_hz: float | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Rerun pair ``index`` of the benchmark given by the same ``--worlds`` / ``--data``,
+    ``--pairs``, ``--seed``, config and overrides: the same world, start, goal, run seed
+    (pedestrians, noise) and thread pinning, so the run repeats the benchmark's exactly."""
+    cfg, sources = _benchmark_setup(data, worlds, pairs, False, seed, replan_hz, config, sets)
+    drawn = draw_pairs(sources, cfg)
+    if not 0 <= index < len(drawn):
+        raise NavigationError(f"--pair {index}: the benchmark has pairs 0 .. {len(drawn) - 1}")
+    source, pair = drawn[index]
+    pin_threads()
+    nav_world = NavWorld.build(source.load(cfg.settings), cfg.settings, source.seed)
+    out_dir = writable_dir(out) if out is not None else None
+    extra = {"pair": index, "benchmark_seed": cfg.seed}
+    return _drive_one(nav_world, source.name, planner, pair, cfg.nav, out_dir, progress, extra)
+
+
+def _benchmark_setup(
+    data, worlds, pairs, quick, seed, replan_hz, config, sets
+) -> tuple[BenchmarkConfig, list[WorldSource]]:
+    """The benchmark's config and worlds from the CLI's choices."""
+    if (data is None) == (worlds is None) and not quick:
+        raise NavigationError("give one of --data DIR (its test worlds) or --worlds N")
+    if data is not None and quick:
+        raise NavigationError("--quick drives in its own small world; leave out --data")
+    base = BenchmarkConfig.quick() if quick else BenchmarkConfig()
+    sources: list[WorldSource]
+    if data is not None:
+        sources, settings = dataset_worlds(data)
+        base = BenchmarkConfig(settings=settings)
+    cfg = _config(BenchmarkConfig, config, sets, base)
+    changes: dict[str, Any] = {}
+    if pairs is not None:
+        changes["pairs"] = pairs
+    if seed is not None:
+        changes["seed"] = seed
+    if replan_hz is not None:
+        changes["nav"] = to_dict(_with_replan_hz(cfg.nav, replan_hz))
+    cfg = from_dict(BenchmarkConfig, to_dict(cfg) | changes, where="navigate benchmark")
+    if data is None:
+        sources = procedural_worlds(1 if quick and worlds is None else worlds, cfg.seed)
+    return cfg, sources
 
 
 def _statuses(run: NavRun) -> dict[str, int]:
@@ -122,26 +200,7 @@ def benchmark_command(
     progress: bool = True,
 ) -> dict[str, Any]:
     """The benchmark of ``navigation.benchmark`` with the CLI's choices; see the module doc."""
-    if (data is None) == (worlds is None) and not quick:
-        raise NavigationError("give one of --data DIR (its test worlds) or --worlds N")
-    if data is not None and quick:
-        raise NavigationError("--quick drives in its own small world; leave out --data")
-    base = BenchmarkConfig.quick() if quick else BenchmarkConfig()
-    sources: list[WorldSource]
-    if data is not None:
-        sources, settings = dataset_worlds(data)
-        base = BenchmarkConfig(settings=settings)
-    cfg = _config(BenchmarkConfig, config, sets, base)
-    changes: dict[str, Any] = {}
-    if pairs is not None:
-        changes["pairs"] = pairs
-    if seed is not None:
-        changes["seed"] = seed
-    if replan_hz is not None:
-        changes["nav"] = to_dict(cfg.nav) | {"replan_hz": replan_hz}
-    cfg = from_dict(BenchmarkConfig, to_dict(cfg) | changes, where="navigate benchmark")
-    if data is None:
-        sources = procedural_worlds(1 if quick and worlds is None else worlds, cfg.seed)
+    cfg, sources = _benchmark_setup(data, worlds, pairs, quick, seed, replan_hz, config, sets)
     planners = planners or (QUICK_PLANNERS if quick else None)
     if not planners:
         from mtgnav.navigation.benchmark import DEFAULT_PLANNERS

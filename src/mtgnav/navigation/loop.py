@@ -1,122 +1,85 @@
-"""The closed loop: a simulated robot drives to a goal with a ``Planner`` and a local follower.
+"""The closed loop: a simulated robot drives to a goal with a ``Navigator`` and a local follower.
 
-Every ``1 / sim_rate`` s the robot (``navigation.robot``) moves; odometry (executed velocity
-plus noise) goes to the planner every ``sensor.velocity_period``, a lidar scan of the scene
-with the pedestrians where they are at that instant every ``sensor.scan_period``. The robot
-knows its true map-frame pose (as from GPS) and the goal's map-frame position, never the map.
+This module is the simulator side only: body, sensors, people, and the referee. Every
+``1 / sim_rate`` s the robot (``navigation.robot``) moves; odometry (executed velocity plus
+noise) goes to the navigator every ``sensor.velocity_period``, a lidar scan of the scene with
+the pedestrians where they are at that instant every ``sensor.scan_period``. On every tick the
+navigator (``planning.navigator``: replanning, critics, memory, recovery, yielding, all its
+rules documented there) is asked what to do with the pose the robot believes (the true pose,
+or a ``localisation`` model's estimate) and the goal's map-frame position; it never sees the
+map. The driver follows its command: pure pursuit along the path (under its speed cap), a turn
+in place to its heading (stopping first), or standing still.
 
-**Replanning.** On every n-th scan, n = round(scan rate / ``replan_hz``) (1 Hz: every third
-scan of a 3 Hz lidar) except while turning in place, and at once (on the next scan) when the
-followed path is nearly used up (``end_margin``), when a turn has finished, or when the path's
-next ``guard_distance`` metres are blocked by an obstacle in the newest scan (a pedestrian
-stepping in; a cheap flat-ground check, ``guard_obstacles``). That guard also brakes the robot
-until the next scan when such an obstacle lies on the path within its braking distance plus
-``stop_margin``. The goal goes to
-``Planner.plan`` in the robot frame; the planner chooses by the paper's rule (the clear path
-whose last waypoint is nearest the goal) and the follower runs pure pursuit on it.
+**The run ends** when the robot is within the navigator's ``goal_radius`` of the goal
+("reached"), when its disc (the task's robot radius) touches a solid obstacle ("collision") or
+a pedestrian by its own fault ("pedestrian"), when it has driven ``max_nt_distance`` metres on
+ground its profile may not cross ("off_route"), when it leaves the map ("left_map"), when the
+navigator gives up ("stuck"), or at the time limit, ``max(min_timeout, timeout_factor x
+shortest traversable path / max_speed)`` ("timeout"). Planning takes no simulated time.
 
-**What the robot does with each plan status** (the documented rule):
+**Pedestrian contacts** are judged once each, at first contact (``Contacts``): the robot's
+fault only when it moves towards the person, faster than they close in on it (people walk
+their routes blind to the robot). Contacts while the robot stands (``contacts_standing``) or
+that it did not cause are counted and do not end the run.
 
-- "ok": follow the chosen path up to its clear length. A path counts as blocked only when a
-  visible obstacle lies on its first ``check_length`` metres (the planner checks the whole
-  path; the loop applies the planner's own choice rule, ``planning.planner.choose_path``, to
-  that flag, so that a goal just before a wall is reached). A chosen path shorter than
-  ``min_path_length`` (a generator that sees no way ahead, e.g. the oracle facing a dead end)
-  counts as "no_clear_path".
-- "goal_behind" (the goal's bearing beyond the planner's ``behind_deg``): stop, turn in place to
-  face the goal, replan. The robot then commits to the route it takes for ``commit_distance``
-  metres: a goal behind it there turns it no more (the path nearest the goal is chosen whatever
-  its bearing), so that a route that must lead away from the goal (round a building) is not
-  undone by turning back at once.
-- "no_clear_path" (every path blocked): stop, turn in place by ``recovery_turn_deg`` (towards
-  the goal's side when the recovery starts, the same way on until a clear plan), replan; after
-  ``max_recovery_deg`` of such turns without a clear path the run ends as "stuck". While it
-  recovers, and for ``escape_distance`` metres of the route its first clear plan takes, it is
-  committed as after a turn to the goal (no goal behind), so that it leaves the dead end
-  instead of turning straight back into it. The robot remembers where each recovery began (a
-  *dead end*, in the map frame, as its pose is known): from then on, paths whose last waypoint
-  lies within ``dead_end_radius`` of a remembered dead end are passed over while another clear
-  path remains.
-- A history not yet long enough (the first second): stand still.
-
-**The run ends** when the robot is within ``goal_radius`` of the goal ("reached"), when its
-disc (the task's robot radius) touches a solid obstacle ("collision") or a pedestrian while it
-closes in on them faster than they on it ("pedestrian": people walk their routes blind to the
-robot, so one walking into a robot at rest, braking or from behind is not its fault; collisions
-it did not cause do not end the run), when it has driven
-``max_nt_distance`` metres on ground its profile may not cross ("off_route"), when it leaves
-the map ("left_map"), after the recovery rule gives up ("stuck"), or at the time limit,
-``max(min_timeout, timeout_factor x shortest traversable path / max_speed)`` ("timeout").
-Planning takes no simulated time.
+**Revisited share**: the share of the distance driven over ground (cells of ``revisit_cell``
+metres) the robot had left, after driving at least ``revisit_gap`` metres elsewhere, and came
+back to.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from tqdm import tqdm
 
 from mtgnav.config import ConfigError
 from mtgnav.navigation.privileged import Privileged
-from mtgnav.navigation.robot import (
-    MotionConfig,
-    Pursuit,
-    arc_length,
-    pursuit_command,
-    step,
-    turn_command,
-    wrap,
-)
+from mtgnav.navigation.robot import MotionConfig, Pursuit, pursuit_command, step, turn_command
 from mtgnav.navigation.world import NavigationError, NavWorld
-from mtgnav.planning import HistoryError, Planner
-from mtgnav.planning.planner import choose_path
-from mtgnav.planning.safety import SafetyConfig, path_clearance
-from mtgnav.sensors.scan import Scan
-from mtgnav.spec import SensorSpec
+from mtgnav.planning import Planner
+from mtgnav.planning.navigator import NavCommand, Navigator, NavigatorConfig, Route
 from mtgnav.world.classes import CLASS_NAMES, traversable_lut
-from mtgnav.world.grid import to_map_frame, to_robot_frame
 from mtgnav.world.people import Crowd
 
 OUTCOMES = ("reached", "collision", "pedestrian", "off_route", "left_map", "stuck", "timeout")
 NT_CLASSES = ("road", "grass", "curb", "other")  # how non-traversable distance is broken down
 
 
+class Localisation(Protocol):
+    """What the robot believes its pose is: ``update`` on every odometry tick."""
+
+    def reset(self, seed: int) -> None: ...
+
+    def update(
+        self, t: float, true_pose: np.ndarray, v_meas: float, w_meas: float
+    ) -> np.ndarray: ...
+
+
 @dataclass
 class NavConfig:
-    """The closed loop's settings (SI units: m, s, deg); see the module docstring."""
+    """The closed loop's settings (SI units: m, s); the navigator's rules are ``navigator``."""
 
     motion: MotionConfig = field(default_factory=MotionConfig)
-    replan_hz: float = 1.0
+    navigator: NavigatorConfig = field(default_factory=NavigatorConfig)
     sim_rate: float = 30.0  # [Hz], a multiple of the sensor's lidar and odometry rates
-    goal_radius: float = 2.0
     max_nt_distance: float = 20.0
     timeout_factor: float = 3.0
     min_timeout: float = 60.0
-    end_margin: float = 2.0
-    guard_distance: float = 3.0  # 0: no guard between replans
-    stop_margin: float = 0.5  # the guard brakes when an obstacle is this close past braking
-    check_length: float = 8.0  # paths need be clear this far (0: their whole length)
-    min_path_length: float = 1.0
-    recovery_turn_deg: float = 45.0
-    max_recovery_deg: float = 360.0
-    commit_distance: float = 10.0
-    escape_distance: float = 10.0
-    dead_end_radius: float = 6.0
-    face_tolerance_deg: float = 3.0  # a turn in place ends this close to its heading
+    revisit_cell: float = 2.5
+    revisit_gap: float = 10.0
 
     def __post_init__(self) -> None:
-        positive = ("replan_hz", "sim_rate", "goal_radius", "max_nt_distance", "timeout_factor")
-        positive += ("recovery_turn_deg", "max_recovery_deg", "face_tolerance_deg")
+        positive = ("sim_rate", "max_nt_distance", "timeout_factor", "revisit_cell")
         for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"NavConfig.{name} must be > 0, got {value!r}")
-        nonneg = ("min_timeout", "end_margin", "guard_distance", "check_length", "min_path_length")
-        nonneg += ("commit_distance", "stop_margin", "escape_distance", "dead_end_radius")
-        for name in nonneg:
+        for name in ("min_timeout", "revisit_gap"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ConfigError(f"NavConfig.{name} must be >= 0, got {value!r}")
@@ -139,10 +102,11 @@ class PlanRecord:
     Attributes:
         t: simulation time [s]; pose: (3,) true map-frame pose.
         trajectories: (K, T, 2) float32 robot frame; chosen: index or None.
-        blocked: (K,) bool; status: the plan status after the loop's rule ("ok" with a too
-            short path becomes "no_clear_path"); committed: no goal behind (a route taken after
-            a turn to the goal or out of a dead end).
-        latency_ms: wall time of ``Planner.plan`` (with the oracle's ground truth) [ms].
+        blocked: (K,) bool, vetoed by a hard critic (clearance); status: the plan's status as
+            the navigator judged it; committed: no goal behind (a route taken after a turn to
+            the goal or out of a dead end).
+        latency_ms: wall time of the navigator's step that planned (with the oracle's ground
+            truth) [ms]; command: the navigator's status after it.
     """
 
     t: float
@@ -153,6 +117,7 @@ class PlanRecord:
     status: str
     committed: bool
     latency_ms: float
+    command: str = ""
 
 
 @dataclass
@@ -178,6 +143,10 @@ class NavRun:
         final_distance: straight-line distance to the goal at the end [m].
         times: (N,) [s] and poses: (N, 3) true poses at every tick.
         plans: every planning call; scans: kept scans (with ``record``), else empty.
+        revisited: distance driven over ground already visited [m] (module docstring).
+        contacts_standing: pedestrian contacts while the robot stood; contacts_other: those
+            it did not cause while moving.
+        statuses: ticks per navigator status.
     """
 
     outcome: str
@@ -191,38 +160,75 @@ class NavRun:
     poses: np.ndarray
     plans: list[PlanRecord]
     scans: list[ScanRecord]
+    revisited: float = 0.0
+    contacts_standing: int = 0
+    contacts_other: int = 0
+    statuses: dict[str, int] = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
         return self.outcome == "reached"
 
-
-def guard_obstacles(
-    scan: Scan, sensor: SensorSpec, safety: SafetyConfig, reach: float
-) -> np.ndarray:
-    """Robot-frame (M, 2) [m] returns of one scan within ``reach`` of the robot that stand
-    between ``safety.obstacle_height`` and ``safety.max_height`` above the ground under the
-    robot (flat ground assumed: the cheap check between replans), beyond
-    ``safety.ignore_within``."""
-    pts = scan.points()
-    z = pts[:, 2] + sensor.mount_height
-    r = np.hypot(pts[:, 0], pts[:, 1])
-    keep = (z > safety.obstacle_height) & (z < safety.max_height)
-    keep &= (r > safety.ignore_within) & (r < reach)
-    return pts[keep, :2].astype(np.float64)
+    @property
+    def revisited_share(self) -> float:
+        """Share of the distance driven over ground already visited (0 without driving)."""
+        return self.revisited / self.distance if self.distance > 0 else 0.0
 
 
-def avoid_dead_ends(
-    ends: np.ndarray, blocked: np.ndarray, dead_ends: list[np.ndarray], radius: float
-) -> np.ndarray:
-    """``blocked`` (K,) with the paths whose last waypoints ``ends`` (K, 2) lie within
-    ``radius`` [m] of a remembered dead end (map frame) marked too, unless that would leave no
-    clear path (then ``blocked`` unchanged)."""
-    if not dead_ends:
-        return blocked
-    gap = np.hypot(*(ends[:, None, :] - np.asarray(dead_ends)[None]).transpose(2, 0, 1))  # (K, D)
-    into = gap.min(axis=1) < radius
-    return blocked | into if np.any(~blocked & ~into) else blocked
+class Contacts:
+    """Pedestrian contacts of one run, each judged once at first contact (module docstring)."""
+
+    def __init__(self, crowd: Crowd, robot_radius: float) -> None:
+        self.crowd, self.radius = crowd, robot_radius
+        self.touching = np.zeros(len(crowd), bool)
+        self.standing = 0
+        self.other = 0
+
+    def fault(self, t: float, pose: np.ndarray, v: float) -> bool:
+        """Whether a contact that begins at time ``t`` [s] with the robot at ``pose`` (3,)
+        moving at ``v`` [m/s] is the robot's fault (new contacts counted either way)."""
+        if not len(self.crowd):
+            return False
+        now = self.crowd.positions(t)
+        rel = now - pose[:2]
+        d = np.hypot(rel[:, 0], rel[:, 1])
+        hit = d <= self.radius + self.crowd.radius
+        new = hit & ~self.touching
+        self.touching = hit
+        if not new.any():
+            return False
+        if v <= 0.05:
+            self.standing += int(new.sum())
+            return False
+        u = rel[new] / np.maximum(d[new], 1e-9)[:, None]
+        robot_in = v * (u @ np.array([math.cos(pose[2]), math.sin(pose[2])]))
+        walk = (now[new] - self.crowd.positions(t - 0.1)[new]) / 0.1
+        theirs = -(walk * u).sum(axis=1)  # their speed towards the robot
+        fault = (robot_in > 0.05) & (robot_in > theirs)
+        self.other += int((~fault).sum())
+        return bool(fault.any())
+
+
+class Revisits:
+    """Distance driven over ground already visited (``NavConfig.revisit_cell`` / ``_gap``)."""
+
+    def __init__(self, cell: float, gap: float) -> None:
+        self.cell, self.gap = cell, gap
+        self.last_seen: dict[tuple[int, int], float] = {}
+        self.here: tuple[int, int] | None = None
+        self.again = False
+        self.total = 0.0
+
+    def add(self, xy: np.ndarray, odometer: float, moved: float) -> None:
+        """The robot reached ``xy`` (2,) having driven ``odometer`` [m], ``moved`` this tick."""
+        key = (int(math.floor(xy[0] / self.cell)), int(math.floor(xy[1] / self.cell)))
+        if key != self.here:
+            seen = self.last_seen.get(key)
+            self.again = seen is not None and odometer - seen > self.gap
+            self.here = key
+        if self.again:
+            self.total += moved
+        self.last_seen[key] = odometer
 
 
 def nt_class(c: int) -> str:
@@ -231,141 +237,29 @@ def nt_class(c: int) -> str:
     return name if name in NT_CLASSES else "other"
 
 
-def cut_path(path: np.ndarray, length: float) -> np.ndarray:
-    """The first ``length`` [m] of a polyline (P, 2) (its end interpolated), at least 2 points."""
-    s = arc_length(path)
-    keep = path[s < length]
-    end = np.array([np.interp(min(length, s[-1]), s, path[:, i]) for i in range(2)])
-    return np.vstack([keep, end[None]]) if len(keep) else np.vstack([path[:1], end[None]])
-
-
-class _Loop:
-    """State of one run (see ``navigate``)."""
-
-    def __init__(self, world: NavWorld, planner: Planner, goal: np.ndarray, cfg: NavConfig):
-        self.world, self.planner, self.cfg = world, planner, cfg
-        self.goal = goal
-        self.task = world.settings.task
-        self.mode = "wait"  # wait | follow | turn
-        self.pursuit: Pursuit | None = None
-        self.target_yaw = 0.0
-        self.turned = 0.0  # recovery turning since the last clear plan [deg]
-        self.side, self.recovery_yaw = 1.0, 0.0  # direction and start heading of that turning
-        self.dead_ends: list[np.ndarray] = []  # map-frame points where recoveries began
-        self.commit_left = 0.0  # metres left on a committed route (no goal behind)
-        self.replan_now = True
-        self.hold = False  # braking for an obstacle the newest scan shows on the path
-        self.outcome: str | None = None
-        self.plans: list[PlanRecord] = []
-        self.privileged = planner.generator if isinstance(planner.generator, Privileged) else None
-
-    def plan(self, t: float, pose: np.ndarray) -> None:
-        """Plan from the newest scan and set the follower's mode by the module's rule."""
-        cfg = self.cfg
-        committed = self.commit_left > 0 or self.turned > 0
-        goal_r = to_robot_frame(self.goal, pose)
-        start = time.perf_counter()
-        if self.privileged is not None:
-            self.privileged.observe(pose, self.goal)
-        try:
-            plan = self.planner.plan(goal=goal_r)
-        except HistoryError:  # the first scans: too short a history, stand still
-            return
-        latency = 1e3 * (time.perf_counter() - start)
-        self.replan_now = False
-        status, chosen, blocked = plan.status, plan.chosen, plan.blocked
-        if status in ("ok", "no_clear_path", "goal_behind"):
-            # The planner's rule on the loop's flags: blocked within the check length only,
-            # and no goal behind while committed.
-            if cfg.check_length > 0:
-                limit = np.minimum(plan.path_length, cfg.check_length)
-                blocked = plan.clear_length < limit - 1e-9
-            ends = to_map_frame(plan.raw_trajectories[:, -1], pose)  # (K, 2)
-            blocked = avoid_dead_ends(ends, blocked, self.dead_ends, cfg.dead_end_radius)
-            rule = self.planner.config
-            if committed:
-                rule = replace(rule, behind_deg=180.0)
-            status, chosen = choose_path(
-                plan.raw_trajectories, plan.confidence, blocked, goal_r, rule
-            )
-        if status == "ok" and plan.path_length[chosen] < cfg.min_path_length:
-            status, chosen = "no_clear_path", None
-        self.plans.append(
-            PlanRecord(
-                t, pose.copy(), plan.trajectories, chosen, blocked, status, committed, latency
-            )  # fmt: skip
-        )
-        if status == "ok":
-            path = np.vstack([np.zeros((1, 2)), plan.trajectories[chosen]])
-            path = cut_path(path, float(plan.clear_length[chosen]))  # up to its first obstacle
-            self.pursuit = Pursuit.along(to_map_frame(path, pose))
-            self.mode = "follow"
-            if self.turned > 0:  # the first clear plan of a recovery: escape, committed
-                self.commit_left = max(self.commit_left, cfg.escape_distance)
-                self.turned = 0.0
-        elif status == "goal_behind":
-            rel = to_robot_frame(self.goal, pose)
-            self.target_yaw = pose[2] + math.atan2(rel[1], rel[0])
-            self.mode = "turn"
-            self.commit_left = cfg.commit_distance
-        elif status == "no_clear_path":
-            if self.turned >= cfg.max_recovery_deg - 1e-9:
-                self.outcome = "stuck"
-                return
-            if self.turned == 0:  # a new recovery: turn towards the goal's side, from here on
-                self.dead_ends.append(pose[:2].copy())
-                rel = to_robot_frame(self.goal, pose)
-                self.side, self.recovery_yaw = (1.0 if rel[1] >= 0 else -1.0), float(pose[2])
-            self.turned += cfg.recovery_turn_deg
-            self.target_yaw = self.recovery_yaw + self.side * math.radians(self.turned)
-            self.mode = "turn"
-        else:  # "goal_reached" or "no_goal" cannot end a run: stand and replan
-            self.mode, self.replan_now = "wait", True
-
-    def guard(self, pose: np.ndarray, scan: Scan, v: float) -> None:
-        """Check the followed path against the obstacle returns of the newest scan
-        (``guard_obstacles``): replan at once when its next ``guard_distance`` metres are
-        blocked, and hold (brake) until the next scan when the robot could not stop before the
-        obstacle with ``stop_margin`` to spare."""
-        self.hold = False
-        if self.mode != "follow" or self.cfg.guard_distance <= 0:
-            return
-        stop = v * v / (2.0 * self.cfg.motion.max_accel) + self.cfg.stop_margin
-        p = self.pursuit
-        ahead = np.vstack([pose[None, :2], p.path[p.index + 1 :]])
-        ahead = to_robot_frame(cut_path(ahead, max(self.cfg.guard_distance, stop)), pose)[1:]
-        radius = self.task.robot_radius
-        safety = self.planner.config.safety
-        reach = max(self.cfg.guard_distance, stop) + radius
-        obstacles = guard_obstacles(scan, self.planner.sensor, safety, reach)
-        clear, length, _ = path_clearance(ahead[None], obstacles, radius, safety.step)
-        if clear[0] < min(length[0], self.cfg.guard_distance) - 1e-9:
-            self.replan_now = True
-        self.hold = bool(clear[0] < min(length[0], stop) - 1e-9)
-
-    def command(self, state: np.ndarray) -> tuple[float, float]:
-        motion = self.cfg.motion
-        if self.mode == "follow":
-            if self.hold:
-                return 0.0, 0.0
-            v, w, _ = pursuit_command(self.pursuit, state, motion)
-            if self.pursuit.remaining < self.cfg.end_margin:
-                self.replan_now = True
-            return v, w
-        if self.mode == "turn":
-            err = abs(wrap(self.target_yaw - state[2]))
-            if err < math.radians(self.cfg.face_tolerance_deg) and abs(state[4]) < 0.1:
-                self.mode, self.replan_now = "wait", True
-                return 0.0, 0.0
-            if state[3] > 0.05:  # stop first, then turn on the spot
-                return 0.0, 0.0
-            return turn_command(state, self.target_yaw, motion)
-        return 0.0, 0.0
+def drive_command(
+    cmd: NavCommand, state: np.ndarray, pursuit: Pursuit | None, motion: MotionConfig
+) -> tuple[float, float]:
+    """(v, w) the driver commands for a navigator command from ``state`` (5,) (as the robot
+    believes it): pursuit along the path under its speed cap, a turn in place after stopping,
+    else standing."""
+    if cmd.status in ("driving", "yielding") and pursuit is not None:
+        if cmd.max_speed is not None and cmd.max_speed <= 0:
+            return 0.0, 0.0
+        v, w, _ = pursuit_command(pursuit, state, motion)
+        if cmd.max_speed is not None and v > cmd.max_speed:
+            w, v = w * cmd.max_speed / v, cmd.max_speed
+        return v, w
+    if cmd.heading is not None:
+        if state[3] > 0.05:  # stop first, then turn on the spot
+            return 0.0, 0.0
+        return turn_command(state, cmd.heading, motion)
+    return 0.0, 0.0
 
 
 def navigate(
     world: NavWorld,
-    planner: Planner,
+    planner: Planner | Navigator,
     start: tuple[float, float, float],
     goal: tuple[float, float],
     cfg: NavConfig | None = None,
@@ -375,17 +269,29 @@ def navigate(
     record: bool = False,
     progress: bool = False,
     crowd: Crowd | None = None,
+    route: Route | None = None,
+    localisation: Localisation | None = None,
 ) -> NavRun:
-    """Drive from ``start`` = (x, y, yaw) to ``goal`` = (x, y) (map frame) with ``planner``.
+    """Drive from ``start`` = (x, y, yaw) to ``goal`` = (x, y) (map frame).
 
+    ``planner``: a ``Planner`` (wrapped in a ``Navigator`` with ``cfg.navigator``) or a
+    ``Navigator``; either is reset first, so one loaded planner drives run after run.
     ``seed`` draws the pedestrians, the lidar noise and the motion and odometry noise, so a run
     repeats exactly for a seed (and every planner given the same seed meets the same people).
     ``shortest`` (the traversable path length, computed when None) sets the time limit.
     ``record`` keeps every scan (returns and nearby pedestrians) for the GIF and MCAP.
-    ``crowd`` replaces the seed's pedestrians (a scripted scene).
-    ``planner`` must be fresh (an empty history); its sensor must be the world's.
+    ``crowd`` replaces the seed's pedestrians (a scripted scene). ``route``: a coarse route for
+    the navigator (``Route``). ``localisation``: the pose the robot believes (reset with
+    ``seed``, updated on every odometry tick); None: the true pose.
     """
     cfg = cfg or NavConfig()
+    if isinstance(planner, Navigator):
+        nav = planner
+        nav.reset(route)
+    else:
+        nav = Navigator(planner, cfg.navigator, route)
+        nav.reset()
+    planner = nav.planner
     settings = world.settings
     sensor, task = settings.sensor, settings.task
     if not planner.sensor.geometry().same_as(sensor.geometry()):
@@ -396,7 +302,6 @@ def navigate(
         )
     per_lidar = cfg.ticks(sensor.scan_period, "lidar")
     per_odom = cfg.ticks(sensor.velocity_period, "odometry")
-    every = max(1, round(1.0 / (cfg.replan_hz * sensor.scan_period)))
     start_a = np.asarray(start, dtype=np.float64)
     goal_a = np.asarray(goal, dtype=np.float64)
     if shortest is None:
@@ -406,45 +311,73 @@ def navigate(
     if crowd is None:
         crowd = world.crowd(int(seeds[0].generate_state(1)[0]))
     lidar_rng, noise_rng = np.random.default_rng(seeds[1]), np.random.default_rng(seeds[2])
+    if localisation is not None:
+        localisation.reset(seed)
     lidar = world.lidar()
     trav = traversable_lut(task.profile)
     dt = 1.0 / cfg.sim_rate
     process = np.asarray(cfg.motion.process_noise)
     odom_std = np.asarray(cfg.motion.odom_noise)
+    privileged = planner.generator if isinstance(planner.generator, Privileged) else None
+    contacts = Contacts(crowd, task.robot_radius)
+    revisits = Revisits(cfg.revisit_cell, cfg.revisit_gap)
 
-    loop = _Loop(world, planner, goal_a, cfg)
     state = np.array([*start_a, 0.0, 0.0])
+    believed = state[:3].copy()
     executed = (0.0, 0.0)
-    since_plan = every  # plan on the first scan the history allows
     nt = dict.fromkeys(NT_CLASSES, 0.0)
     distance = 0.0
-    times, poses, scans = [0.0], [state[:3].copy()], []
+    times, poses, scans, plans = [0.0], [state[:3].copy()], [], []
+    statuses: dict[str, int] = {}
+    pursuit, path_id = None, -1
+    outcome = None
     bar = tqdm(total=round(timeout), desc="simulated s", unit="s", disable=not progress)
     k = 0
-    while loop.outcome is None:
+    while outcome is None:
         t = k * dt
         pose = state[:3].copy()
         if k % per_odom == 0:
             meas = np.asarray(executed) + noise_rng.standard_normal(2) * odom_std
-            planner.add_odometry(float(meas[0]), float(meas[1]), t)
+            nav.add_odometry(float(meas[0]), float(meas[1]), t)
+            if localisation is not None:
+                believed = np.asarray(
+                    localisation.update(t, pose, float(meas[0]), float(meas[1])), dtype=np.float64
+                )
+        if localisation is None:
+            believed = pose
         if k % per_lidar == 0:
             people = crowd.cylinders(t)
             scan = lidar.scan(world.scene, pose, people, lidar_rng, stamp=t)
-            planner.add_scan(scan, t)
-            since_plan += 1
+            nav.add_scan(scan, t)
+            if privileged is not None:
+                privileged.observe(pose, goal_a)
             if record:
                 near = people[np.hypot(*(people[:, :2] - pose[:2]).T) < 40.0][:, :3]
                 scans.append(ScanRecord(t, pose, _scan_points(scan), near))
-            loop.guard(pose, scan, state[3])
-            if loop.replan_now or (since_plan >= every and loop.mode != "turn"):
-                n_before = len(loop.plans)
-                loop.plan(t, pose)
-                if len(loop.plans) > n_before:
-                    since_plan = 0
-                    loop.guard(pose, scan, state[3])  # hold or not on the new path
-                if loop.outcome is not None:
-                    break
-        v_cmd, w_cmd = loop.command(state)
+        began = time.perf_counter()
+        cmd = nav.step(believed, t, goal_a)
+        statuses[cmd.status] = statuses.get(cmd.status, 0) + 1
+        if cmd.plan is not None:
+            latency = 1e3 * (time.perf_counter() - began)
+            plans.append(
+                PlanRecord(
+                    t,
+                    pose.copy(),
+                    cmd.plan.trajectories,
+                    cmd.chosen,
+                    cmd.vetoed,
+                    cmd.plan_status,
+                    cmd.committed,
+                    latency,
+                    cmd.status,
+                )  # fmt: skip
+            )
+        if cmd.status == "stuck":
+            outcome = "stuck"
+            break
+        if cmd.path_id != path_id and len(cmd.path) >= 2:
+            pursuit, path_id = Pursuit.along(cmd.path), cmd.path_id
+        v_cmd, w_cmd = drive_command(cmd, np.array([*believed, *state[3:]]), pursuit, cfg.motion)
         state, ve, we = step(
             state, v_cmd, w_cmd, cfg.motion, dt, noise_rng.standard_normal(2) * process
         )
@@ -453,8 +386,8 @@ def navigate(
         t = k * dt
         moved = ve * dt
         distance += moved
-        loop.commit_left = max(loop.commit_left - moved, 0.0)
         xy = state[:2]
+        revisits.add(xy, distance, moved)
         times.append(t)
         poses.append(state[:3].copy())
         if k % round(cfg.sim_rate) == 0:
@@ -462,10 +395,10 @@ def navigate(
         c = int(world.map.lookup(xy))
         if not trav[c]:
             nt[nt_class(c)] += moved
-        loop.outcome = run_outcome(world, crowd, state[:3], goal_a, t, ve, nt, timeout, cfg)
+        outcome = run_outcome(world, contacts, state[:3], goal_a, t, ve, nt, timeout, cfg)
     bar.close()
     return NavRun(
-        outcome=loop.outcome,
+        outcome=outcome,
         time=t,
         distance=distance,
         nt_distance=nt,
@@ -474,14 +407,18 @@ def navigate(
         final_distance=float(np.hypot(*(state[:2] - goal_a))),
         times=np.array(times),
         poses=np.array(poses),
-        plans=loop.plans,
+        plans=plans,
         scans=scans,
+        revisited=revisits.total,
+        contacts_standing=contacts.standing,
+        contacts_other=contacts.other,
+        statuses=statuses,
     )
 
 
 def run_outcome(
     world: NavWorld,
-    crowd: Crowd,
+    contacts: Contacts,
     pose: np.ndarray,
     goal: np.ndarray,
     t: float,
@@ -495,23 +432,14 @@ def run_outcome(
     in the order of the module docstring: reaching the goal first)."""
     task = world.settings.task
     xy = pose[:2]
-    if math.hypot(xy[0] - goal[0], xy[1] - goal[1]) <= cfg.goal_radius:
+    if math.hypot(xy[0] - goal[0], xy[1] - goal[1]) <= cfg.navigator.goal_radius:
         return "reached"
     if not world.map.frame.contains(world.map.frame.world_to_cell(xy)):
         return "left_map"
     if float(world.solid_distance(xy)) < task.robot_radius:
         return "collision"
-    if v > 0.05 and len(crowd):
-        now = crowd.positions(t)
-        rel = now - xy
-        d = np.hypot(rel[:, 0], rel[:, 1])
-        hit = d <= task.robot_radius + crowd.radius
-        if hit.any():  # at fault: the robot closes in on the person faster than they on it
-            u = rel[hit] / np.maximum(d[hit], 1e-9)[:, None]
-            robot_in = v * (u @ np.array([math.cos(pose[2]), math.sin(pose[2])]))
-            walk = (now[hit] - crowd.positions(t - 0.1)[hit]) / 0.1
-            if np.any(robot_in > -(walk * u).sum(axis=1)):
-                return "pedestrian"
+    if contacts.fault(t, pose, v):
+        return "pedestrian"
     if sum(nt.values()) >= cfg.max_nt_distance:
         return "off_route"
     if t >= timeout:

@@ -11,6 +11,8 @@
 - **Time to goal**: median over the successful runs [s].
 - **Replans**: planning calls per run (mean) and their latency (median and p90 over every
   call, wall time of ``Planner.plan``) [ms].
+- **Revisited share**: the share of the distance driven over ground already visited (mean
+  over runs); **contacts while standing**: pedestrians walking into the robot at rest (sum).
 - **BARN score** (the BARN challenge's navigation metric): success x OT / clip(AT, 2 OT, 8 OT),
   OT = shortest / max speed, AT the time taken; at most 0.5; averaged over runs.
 """
@@ -79,6 +81,8 @@ def summarize(rows: Sequence[dict[str, Any]], latencies: Sequence[float]) -> dic
         "latency_ms_median": float(np.median(lat)) if len(lat) else math.nan,
         "latency_ms_p90": float(np.percentile(lat, 90)) if len(lat) else math.nan,
         "barn": float(np.mean([r["barn"] for r in rows])),
+        "revisited_share": float(np.mean([r.get("revisited_share", 0.0) for r in rows])),
+        "contacts_standing": int(sum(r.get("contacts_standing", 0) for r in rows)),
         "distance_km": km / 1000.0,
         "outcomes": outcomes,
     }

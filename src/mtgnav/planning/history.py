@@ -106,6 +106,16 @@ class ScanHistory:
         tol = self.cfg.scan_tolerance
         return 0.5 * self.sensor.scan_period if tol is None else tol
 
+    def clear(self) -> None:
+        """Forget every scan and odometry reading."""
+        self._scans.clear()
+        self._odom.clear()
+
+    @property
+    def newest_scan(self) -> Scan | None:
+        """The newest scan (on the sensor's geometry), or None before the first."""
+        return self._scans[-1][1].scan if self._scans else None
+
     def add_scan(self, cloud, stamp: float) -> None:
         """Add a sweep at ``stamp`` [s]: a ``Scan`` on the sensor's geometry or anything
         ``cloud_to_scan`` takes (raises PointCloudError on a bad cloud)."""

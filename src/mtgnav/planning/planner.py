@@ -35,6 +35,7 @@ from mtgnav.generators.api import (
     available_generators,
     make_generator,
 )
+from mtgnav.planning.critics import Critic, PathContext, choose, evaluate, paper_critics
 from mtgnav.planning.history import HistoryConfig, ScanHistory, Sensed, sensed_from_clouds
 from mtgnav.planning.safety import SafetyConfig, path_clearance, truncate_paths, visible_obstacles
 from mtgnav.sensors.pointcloud import CloudConfig
@@ -152,6 +153,33 @@ class Plan:
         }
 
 
+def judge_paths(
+    ctx: PathContext, critics: list[Critic], cfg: PlannerConfig, goal: np.ndarray | None
+) -> tuple[str, int | None, np.ndarray, np.ndarray]:
+    """The critics' manager: (status, chosen index, costs (K,), hard-vetoed (K,)).
+
+    ``goal`` (2,) robot frame decides "goal_reached" / "no_goal"; ``ctx.target`` (the goal, or
+    a route point or frontier the robot steers at) decides "goal_behind" and is what the
+    progress critic aims at. Statuses in the order of the module docstring; then
+    ``critics.choose``: the cheapest allowed path, near ties broken by confidence.
+    """
+    k = len(ctx.trajectories)
+    if goal is not None and math.hypot(*goal) <= cfg.goal_tolerance:
+        return "goal_reached", None, np.zeros(k), np.zeros(k, bool)
+    cost, hard = evaluate(critics, ctx)
+    if np.all(hard):
+        return "no_clear_path", None, cost, hard
+    target = ctx.target
+    if goal is None or target is None:
+        return "no_goal", None, cost, hard
+    if abs(math.degrees(math.atan2(target[1], target[0]))) > cfg.behind_deg:
+        return "goal_behind", None, cost, hard
+    chosen, cost, hard = choose(critics, ctx, cfg.tie_margin)
+    if chosen is None:
+        return "no_clear_path", None, cost, hard
+    return "ok", chosen, cost, hard
+
+
 def choose_path(
     trajectories: np.ndarray,
     confidence: np.ndarray | None,
@@ -159,24 +187,21 @@ def choose_path(
     goal: np.ndarray | None,
     cfg: PlannerConfig,
 ) -> tuple[str, int | None]:
-    """(status, chosen index) by the rule of the module docstring.
+    """(status, chosen index) by the paper's rule (module docstring): the manager
+    ``judge_paths`` with the clearance and progress critics on the ``blocked`` flags.
 
     trajectories (K, T, 2), confidence (K,) or None, blocked (K,), goal (2,) or None.
     """
-    if goal is not None and math.hypot(*goal) <= cfg.goal_tolerance:
-        return "goal_reached", None
-    if np.all(blocked):
-        return "no_clear_path", None
-    if goal is None:
-        return "no_goal", None
-    if abs(math.degrees(math.atan2(goal[1], goal[0]))) > cfg.behind_deg:
-        return "goal_behind", None
-    clear = np.flatnonzero(~blocked)
-    dist = np.hypot(*(trajectories[clear, -1] - goal).T)  # (C,)
-    near = clear[dist <= dist.min() + cfg.tie_margin]
-    if confidence is None or len(near) == 1:
-        return "ok", int(clear[np.argmin(dist)])
-    return "ok", int(near[np.argmax(confidence[near])])
+    length = np.ones(len(trajectories))
+    ctx = PathContext(
+        trajectories=np.asarray(trajectories, dtype=np.float64),
+        clear_length=np.where(blocked, 0.0, length),
+        path_length=length,
+        target=goal,
+        confidence=confidence,
+    )
+    status, chosen, _, _ = judge_paths(ctx, paper_critics(), cfg, goal)
+    return status, chosen
 
 
 def next_waypoint(path: np.ndarray, lookahead: float) -> np.ndarray:
@@ -269,6 +294,14 @@ class Planner:
             raise PlanningError(f"{os.fspath(path)}: no checkpoint folder there")
         return cls(path, backend="torch", **kwargs)
 
+    def reset(self) -> None:
+        """Empty the streaming history and restart the generator's random stream (when it has
+        a ``reset``): one loaded planner drives run after run as a fresh one would."""
+        self.history.clear()
+        reset = getattr(self.generator, "reset", None)
+        if callable(reset):
+            reset()
+
     # Streaming.
     def add_scan(self, cloud, stamp: float) -> None:
         """Add a sweep (a point cloud as ``cloud_to_scan`` takes it, or a ``Scan``) at ``stamp``."""
@@ -323,7 +356,8 @@ class Planner:
         )
         blocked = clear < length - 1e-9
         trajs = truncate_paths(raw, clear) if self.config.truncate_blocked else raw.copy()
-        status, chosen = choose_path(raw, out.confidence, blocked, goal_xy, self.config)
+        ctx = PathContext(raw, clear, length, target=goal_xy, confidence=out.confidence)
+        status, chosen, _, _ = judge_paths(ctx, paper_critics(), self.config, goal_xy)
         nxt = None if chosen is None else next_waypoint(trajs[chosen], self.config.lookahead)
         return Plan(
             trajectories=trajs,
