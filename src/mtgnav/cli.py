@@ -212,12 +212,12 @@ def cmd_navigate(args: argparse.Namespace) -> int:
 
         result = replay_pair_command(
             args.pair, args.planner[0], args.out, args.worlds, args.pairs, args.seed, args.data,
-            args.config, args.set, args.replan_hz,
+            args.config, args.set, args.replan_hz, quick=args.quick,
         )  # fmt: skip
     else:
         if args.world is None:
             raise NavigationError("navigate needs --world SEED|MAP (or --pair N, or: benchmark)")
-        if args.worlds is not None or args.pairs is not None or args.data is not None:
+        if args.worlds is not None or args.pairs is not None or args.data is not None or args.quick:
             raise NavigationError("--worlds, --pairs and --data go with --pair N (or benchmark)")
         result = navigate_command(
             args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz,
@@ -267,6 +267,10 @@ def cmd_bag_plan(args: argparse.Namespace) -> int:
         markers_topic=args.markers_topic,
         copy_clouds=not args.no_clouds,
         goal=args.goal,
+        goal_map=args.goal_map,
+        pose_topic=args.pose_topic,
+        map_frame=args.map_frame or None,
+        base_frame=args.base_frame,
         format=args.format,
     )
     backend = "onnx" if str(args.generator).endswith(".onnx") else "torch"
@@ -540,6 +544,22 @@ def build_parser() -> argparse.ArgumentParser:
         help="goal in the robot frame [m] (default: straight ahead at the horizon)",
     )
     q.add_argument(
+        "--goal-map",
+        type=_pair,
+        default=None,
+        metavar="X,Y",
+        help="goal in the map frame [m]: a Navigator drives to it with the bag's poses "
+        "(--pose-topic) and /mtgnav/path is the path it follows",
+    )
+    q.add_argument(
+        "--pose-topic",
+        default=None,
+        help="with --goal-map: PoseStamped, PoseWithCovarianceStamped, Odometry or tf topic in "
+        "the map frame",
+    )
+    q.add_argument("--map-frame", default="map", help="frame of the poses ('' to skip the check)")
+    q.add_argument("--base-frame", default="base_link", help="robot frame (for a tf pose topic)")
+    q.add_argument(
         "--format",
         choices=["ros1", "ros2-sqlite3", "ros2-mcap"],
         default=None,
@@ -589,6 +609,7 @@ def build_parser() -> argparse.ArgumentParser:
     nav.add_argument("--worlds", type=int, help="with --pair: the benchmark's --worlds")
     nav.add_argument("--pairs", type=int, help="with --pair: the benchmark's --pairs")
     nav.add_argument("--data", type=Path, help="with --pair: the benchmark's --data")
+    nav.add_argument("--quick", action="store_true", help="with --pair: the benchmark's --quick")
     nav.add_argument("--out", type=Path, help="output folder (run.json, run.gif, run.mcap)")
     _navigate_options(nav)
     nav.set_defaults(func=cmd_navigate)

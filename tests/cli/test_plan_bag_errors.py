@@ -131,3 +131,12 @@ def test_a_closed_pipe_is_not_reported_as_an_error(drive_bag):
     finally:
         os.close(write_end)
     assert proc.stderr == "" and proc.returncode == 1, proc.stderr
+
+
+def test_bag_plan_with_a_map_goal_needs_a_pose_topic(drive_bag, tmp_path, capsys):
+    argv = bag_plan_argv(drive_bag, tmp_path / "o.bag") + ["--goal-map", "10,20"]
+    assert main(argv) == 2
+    assert "pose_topic" in error_line(capsys)
+    argv += ["--pose-topic", "/nonesuch"]
+    assert main(argv) == 2
+    assert "/nonesuch" in error_line(capsys)

@@ -82,3 +82,37 @@ def test_one_run_on_a_map_file_writes_its_json_gif_and_mcap(lane, tmp_path):
     assert saved["run"] == result["run"]
     assert saved["plan_statuses"] == {"ok": result["run"]["n_plans"]}
     assert (out / "run.gif").stat().st_size > 0 and (out / "run.mcap").stat().st_size > 0
+
+
+def test_navigate_pair_replays_a_benchmark_run_exactly(quick, tmp_path):
+    result = json.loads((quick / "results.json").read_text())
+    row = next(r for r in result["runs"] if r["planner"] == "geometric")
+    out = tmp_path / "pair"
+    args = ["navigate", "--pair", "0", "--quick", "--pairs", "1", "--planner", "geometric",
+            "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    replay = json.loads((out / "run.json").read_text())
+    # same world, pair, pedestrians and noise: the same run (but for the wall-time latency)
+    assert without_latency(replay["run"]) == without_latency(row)
+    assert (out / "run.gif").stat().st_size > 0 and (out / "run.mcap").stat().st_size > 0
+    bad = ["navigate", "--pair", "5", "--quick", "--pairs", "1", "--planner", "geometric"]
+    assert main(bad) == 2  # no such pair
+
+
+def without_latency(row: dict) -> dict:
+    """A run row but for its planning latency (wall time, which no two runs share)."""
+    return {k: v for k, v in row.items() if not k.startswith("latency")}
+
+
+def test_the_benchmark_gives_the_same_runs_with_one_worker_or_two(tmp_path):
+    csvs = []
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        args = ["navigate", "benchmark", "--quick", "--pairs", "2", "--planner", "library",
+                "--planner", "oracle", "--workers", str(workers), "--no-gif",
+                "--out", str(out)]  # fmt: skip
+        assert main(args) == 0
+        with open(out / "runs.csv") as f:
+            csvs.append([without_latency(r) for r in csv.DictReader(f)])
+    assert csvs[0] == csvs[1]
+    assert len(csvs[0]) == 4 and {"revisited_share", "contacts_standing"} <= set(csvs[0][0])

@@ -167,3 +167,30 @@ def test_a_slower_replanning_rate_plans_every_n_th_scan(lane):
     run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), cfg, 0)
     assert run.outcome == "reached"
     assert np.allclose(np.diff([p.t for p in run.plans]), 5.0, atol=1e-6)  # every 15th scan
+
+
+def crosser(phase: float) -> Crowd:
+    """One person walking north across the lane at x = 14 at 1 m/s (``phase``: metres walked
+    from y = -20 at t = 0)."""
+    return Crowd(np.array([[[14.0, -20.0], [14.0, 40.0]]]), np.array([1.0]), np.array([0.3]),
+                 np.array([1.7]), np.array([phase]), np.zeros(1, bool))  # fmt: skip
+
+
+def test_the_robot_yields_to_a_person_crossing_its_path_then_drives_on(lane):
+    person = crosser(18.5)  # on the lane (y 4 .. 8) at t = 5.5 .. 9.5 s, as the robot arrives
+    run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0,
+                   crowd=person)  # fmt: skip
+    assert run.outcome == "reached"
+    assert run.statuses.get("yielding", 0) > 0  # it stopped for the person
+    where = np.array([person.positions(t)[0] for t in run.times])
+    gap = np.hypot(*(run.poses[:, :2] - where).T).min()
+    assert gap > 0.3 + 0.3 and run.contacts_standing == 0
+
+
+def test_a_person_walking_into_the_robot_at_rest_does_not_end_the_run(lane):
+    walker = Crowd(np.array([[[6.2, 6.0], [-30.0, 6.0]]]), np.array([1.5]), np.array([0.3]),
+                   np.array([1.7]), np.zeros(1), np.zeros(1, bool))  # fmt: skip
+    run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0,
+                   crowd=walker)  # fmt: skip
+    assert run.contacts_standing == 1  # while the history filled, the robot standing
+    assert run.outcome == "reached"

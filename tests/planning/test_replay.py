@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from mtgnav.bags import BagError, BagReader, marker_paths
+from mtgnav.config import ConfigError
 from mtgnav.planning import Planner
 from mtgnav.planning.replay import ReplayConfig, replay_bag
 from mtgnav.simulation.drive import RobotConfig
@@ -142,3 +143,30 @@ def test_a_bag_too_short_for_the_history_says_so(world, tmp_path):
     with pytest.raises(BagError, match="the history never filled"):
         replay_bag(tmp_path / "in.bag", tmp_path / "o.bag", Planner("straight", sensor=COARSE))
     assert not (tmp_path / "o.bag").exists()
+
+
+def test_a_map_frame_goal_drives_a_navigator_with_the_bags_poses(world, tmp_path):
+    rec = record_bag(world, tmp_path / "in.bag", 12, 0, sensor=COARSE,
+                     cfg=RecordConfig(format="ros1"))  # fmt: skip
+    with BagReader(tmp_path / "in.bag") as bag:
+        start = bag.poses("/robot_pose").values[0]
+    goal = (float(start[0]) + 30.0 * np.cos(start[2]), float(start[1]) + 30.0 * np.sin(start[2]))
+    cfg = ReplayConfig(goal_map=goal, pose_topic="/robot_pose")
+    s = replay_bag(tmp_path / "in.bag", tmp_path / "out.bag", Planner("library", sensor=COARSE),
+                   cfg)  # fmt: skip
+    assert s.clouds == 12 and s.no_pose <= 1  # the last cloud may come after the last pose
+    # the navigator plans on the first cloud with a full history (the 3rd), then at 1 Hz
+    # (every 3rd cloud): clouds 3, 6 and 9 (the 12th has no pose after it)
+    assert s.plans == 3 and sum(s.navigator.values()) == 12 - s.no_pose
+    got = _outputs(tmp_path / "out.bag")
+    clouds = [_stamp(m) for _, m in got["/velodyne_points"]]
+    assert clouds == rec.cloud_stamp_ns.tolist()
+    infos = [json.loads(m.data) for _, m in got["/mtgnav/plan"]]
+    assert len(infos) == len(got["/mtgnav/path"]) == s.plans
+    for info, (_, path) in zip(infos, got["/mtgnav/path"], strict=True):
+        said = info["navigator"]
+        assert said["status"] in {"driving", "turning", "recovering", "waiting", "yielding"}
+        assert said["reason"] and len(said["pose"]) == 3
+        assert (said["status"] == "driving") == (len(path.poses) > 0)
+    with pytest.raises(ConfigError, match="pose_topic"):
+        ReplayConfig(goal_map=(1.0, 2.0))

@@ -41,7 +41,7 @@ import numpy as np
 
 from mtgnav._io import atomic_write_json, writable_dir
 from mtgnav.bags import CLOUD_TYPES, ODOMETRY_TYPES, POSE_TYPES, BagError, BagReader, Series
-from mtgnav.bags.io import TF_TYPE
+from mtgnav.bags.io import TF_TYPE, interpolate_poses
 from mtgnav.bags.messages import stamp_ns_of
 from mtgnav.config import ConfigError, to_dict
 from mtgnav.data.builder import DatasetConfig, fit_to_map, make_manifest, occlusion_share
@@ -97,32 +97,6 @@ class FromBagConfig:
             raise ConfigError(
                 f"FromBagConfig.max_bad_share must lie in [0, 1], got {self.max_bad_share}"
             )
-
-
-def interpolate_poses(
-    poses: Series, t_ns: np.ndarray, max_gap_ns: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Poses (N, 3) at stamps ``t_ns`` (N,) and a mask (N,) of those bracketed by poses at most
-    ``max_gap_ns`` apart (or matched exactly); x, y linear, yaw along the shorter arc."""
-    st, xyz = poses.stamp_ns, poses.values
-    out = np.zeros((len(t_ns), 3))
-    ok = np.zeros(len(t_ns), bool)
-    if len(st) == 0:
-        return out, ok
-    hi = np.searchsorted(st, t_ns, side="left")
-    for k, (t, h) in enumerate(zip(t_ns, hi, strict=True)):
-        if h < len(st) and st[h] == t:
-            out[k], ok[k] = xyz[h], True
-            continue
-        if h == 0 or h == len(st) or st[h] - st[h - 1] > max_gap_ns:
-            continue
-        a, b = xyz[h - 1], xyz[h]
-        f = (t - st[h - 1]) / (st[h] - st[h - 1])
-        dyaw = (b[2] - a[2] + np.pi) % (2 * np.pi) - np.pi
-        yaw = (a[2] + f * dyaw + np.pi) % (2 * np.pi) - np.pi
-        out[k] = (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), yaw)
-        ok[k] = True
-    return out, ok
 
 
 def velocity_history(

@@ -133,11 +133,13 @@ def replay_pair_command(
     sets: list[str] | None = None,
     replan_hz: float | None = None,
     progress: bool = True,
+    quick: bool = False,
 ) -> dict[str, Any]:
-    """Rerun pair ``index`` of the benchmark given by the same ``--worlds`` / ``--data``,
+    """Rerun pair ``index`` of the benchmark given by the same ``--worlds`` / ``--data`` /
+    ``--quick``,
     ``--pairs``, ``--seed``, config and overrides: the same world, start, goal, run seed
     (pedestrians, noise) and thread pinning, so the run repeats the benchmark's exactly."""
-    cfg, sources = _benchmark_setup(data, worlds, pairs, False, seed, replan_hz, config, sets)
+    cfg, sources = _benchmark_setup(data, worlds, pairs, quick, seed, replan_hz, config, sets)
     drawn = draw_pairs(sources, cfg)
     if not 0 <= index < len(drawn):
         raise NavigationError(f"--pair {index}: the benchmark has pairs 0 .. {len(drawn) - 1}")

@@ -14,13 +14,14 @@ short reason. The rules, in the order ``step`` applies them:
 - **Replanning cadence**: on every n-th scan, n = round(scan rate / ``replan_hz``), except
   while turning in place or yielding; at once (on the next scan) when the followed path is
   nearly used up (``end_margin``), a turn has finished, or the guard asks.
-- **Guard** (every scan, between replans): the followed path's next ``guard_distance`` metres
-  against the newest scan's obstacle returns (a cheap flat-ground check,
-  ``guard_obstacles``). A blocking obstacle that was not there in the previous scan (it moved:
-  a pedestrian crossing or stepping in) makes the robot *yield*: slow to ``yield_speed``, stop
-  when it lies within braking distance plus ``stop_margin``, wait up to ``yield_wait`` s for
-  the path to clear, then replan round it. A static one is replanned round at once (braking
-  meanwhile when it is that close).
+- **Guard** (every scan, between replans): the followed path's next metres against the newest
+  scan's obstacle returns (a cheap flat-ground check, ``guard_obstacles``). Returns farther than
+  ``moved`` from every return of the scan before are *moving* (a pedestrian crossing or
+  stepping in). The robot *yields* to moving obstacles: it slows to ``yield_speed`` when one is
+  within a metre of the path ahead, stops when one is on it (within twice the guard distance),
+  and waits up to ``yield_wait`` s for the path to clear before replanning round it. A static
+  obstacle on the next ``guard_distance`` metres is replanned round at once (braking meanwhile
+  when it lies within braking distance plus ``stop_margin``).
 - **Choosing** (``planning.critics``, ``NavigatorConfig.critics`` in order, summed by
   ``planner.judge_paths``): the target is the frontier being driven to, else the route's carrot
   (``route.carrot(position, route_reach)``), else the goal (also once the goal is within
@@ -29,12 +30,13 @@ short reason. The rules, in the order ``step`` applies them:
 - **Goal behind** (the target's bearing beyond the planner's ``behind_deg``): stop, turn in
   place to face it ("turning"), replan; then *committed* for ``commit_distance`` metres: no goal
   behind (the route round a building is not undone by turning back at once).
-- **No clear path** (every path vetoed): a dead end is remembered where it happened; the robot
-  turns to face the best frontier ("recovering") and drives there; with no frontier (or when
-  that fails too) it turns in place by ``recovery_turn_deg`` steps (towards the target's side,
-  the same way on), replanning after each, committed while it recovers and for
-  ``escape_distance`` metres of its first clear path; after ``max_recovery_deg`` of such turns:
-  "stuck".
+- **No clear path** (every path vetoed): with moving obstacles within ``yield_range`` the robot
+  first waits for them (yielding, up to ``yield_wait`` s). Then a dead end is remembered where
+  it happened; the robot turns to face the best frontier ("recovering") and drives there; with
+  no frontier (or when that fails too) it turns in place by ``recovery_turn_deg`` steps
+  (towards the target's side, the same way on), replanning after each, committed while it
+  recovers and for ``escape_distance`` metres of its first clear path; after
+  ``max_recovery_deg`` of such turns: "stuck".
 - **Too short a history** (the first second): "waiting".
 
 Statuses: driving, turning, waiting, yielding, recovering, reached, stuck (``STATUSES``).

@@ -15,7 +15,12 @@ bag has, per plan, at the cloud's header stamp and in the cloud's frame:
 
 Paths are drawn at ground height in the lidar frame (z = -mount height): the lidar is taken to
 sit above the robot's origin. The goal is fixed in the robot frame (default: straight ahead at
-the task's horizon), as a bag carries no goal.
+the task's horizon), as a bag carries no goal; or, with ``goal_map`` (``--goal-map X,Y``), it is
+a point in the map frame and the robot's poses come from ``pose_topic`` (as ``data from-bag``
+reads them, interpolated at each cloud's stamp): the clouds, odometry and poses then drive a
+``Navigator`` (``planning.navigator``), which plans at its own cadence, and ``path_topic``
+carries the path it chose to follow (its critics, memory and rules, not the bare planner's
+choice); the status JSON adds the navigator's status and reason.
 """
 
 from __future__ import annotations
@@ -25,6 +30,8 @@ import os
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from mtgnav.bags import (
     BAG_FORMATS,
@@ -39,11 +46,14 @@ from mtgnav.bags import (
     markers_msg,
     path_msg,
 )
+from mtgnav.bags.io import interpolate_poses
 from mtgnav.bags.messages import stamp_ns_of, velocity_of
 from mtgnav.config import ConfigError
 from mtgnav.planning.history import HistoryError
+from mtgnav.planning.navigator import Navigator
 from mtgnav.planning.planner import Planner
 from mtgnav.sensors.pointcloud import PointCloudError
+from mtgnav.world.grid import to_robot_frame
 
 STRING_TYPE = "std_msgs/msg/String"
 
@@ -59,6 +69,11 @@ class ReplayConfig:
     status_topic: str = "/mtgnav/plan"
     copy_clouds: bool = True  # write the input clouds too (on cloud_topic)
     goal: tuple[float, float] | None = None  # robot frame [m]; None: (horizon, 0)
+    goal_map: tuple[float, float] | None = None  # map frame [m]: drive a Navigator to it
+    pose_topic: str | None = None  # the robot's map-frame poses (needed with goal_map)
+    map_frame: str | None = "map"  # poses must be in this frame; None: not checked
+    base_frame: str = "base_link"  # child frame picked on a tf pose topic
+    max_pose_gap: float = 0.5  # [s] bracketing poses at most this far apart
     format: str | None = None  # output bag format; None: the input's
     max_bad_share: float = 0.5  # more clouds that do not fit the sensor spec: an error
 
@@ -71,6 +86,10 @@ class ReplayConfig:
             raise ConfigError(
                 f"ReplayConfig: output topics {outs} must be distinct from the inputs"
             )
+        if self.goal_map is not None and not self.pose_topic:
+            raise ConfigError("ReplayConfig.goal_map needs a pose_topic (--pose-topic)")
+        if self.goal_map is not None and self.goal is not None:
+            raise ConfigError("give a goal in the robot frame or in the map frame, not both")
         if self.format is not None and self.format not in BAG_FORMATS:
             raise ConfigError(f"ReplayConfig.format {self.format!r} is not one of {BAG_FORMATS}")
 
@@ -86,6 +105,8 @@ class ReplaySummary:
     plans: int = 0
     statuses: Counter = field(default_factory=Counter)
     waiting: int = 0  # clouds before the history was long enough (or while it was stale)
+    no_pose: int = 0  # clouds without a map-frame pose (with goal_map)
+    navigator: Counter = field(default_factory=Counter)  # navigator statuses (with goal_map)
     bad_clouds: int = 0
     skipped_odometry: int = 0  # readings out of order (not after the previous one)
     first_error: str | None = None
@@ -93,11 +114,15 @@ class ReplaySummary:
 
     def line(self) -> str:
         st = ", ".join(f"{k} {v}" for k, v in sorted(self.statuses.items())) or "none"
-        return (
+        line = (
             f"{self.out} ({self.format}): {self.plans} plans from {self.clouds} clouds "
             f"(statuses: {st}; {self.waiting} while the history filled, {self.bad_clouds} bad "
             f"clouds)"
         )
+        if self.navigator:
+            said = ", ".join(f"{k} {v}" for k, v in sorted(self.navigator.items()))
+            line += f"; navigator: {said}; {self.no_pose} clouds without a pose"
+        return line
 
 
 def default_out_format(in_format: str, out: Path) -> str:
@@ -126,9 +151,13 @@ def replay_bag(
         )
     goal = cfg.goal if cfg.goal is not None else (planner.task.horizon, 0.0)
     z = -planner.sensor.mount_height
+    nav = None if cfg.goal_map is None else Navigator(planner)
     with BagReader(bag_path) as bag:
         bag.require(cfg.cloud_topic, CLOUD_TYPES, "--cloud-topic")
         odom_type = bag.require(cfg.odom_topic, ODOMETRY_TYPES, "--odom-topic")
+        if nav is not None:
+            poses = bag.poses(cfg.pose_topic, "--pose-topic", cfg.map_frame, cfg.base_frame)
+            gap_ns = round(cfg.max_pose_gap * 1e9)
         fmt = cfg.format or default_out_format(bag.format, out)
         summary = ReplaySummary(bag_path, out, fmt)
         with BagWriter(out, fmt, overwrite=overwrite) as w:
@@ -138,7 +167,7 @@ def replay_bag(
                     v, om = velocity_of(msg, odom_type)
                     stamp = stamp_ns_of(msg.header.stamp) * 1e-9
                     try:
-                        planner.add_odometry(v, om, stamp)
+                        (nav or planner).add_odometry(v, om, stamp)
                     except HistoryError:
                         summary.skipped_odometry += 1
                     continue
@@ -149,7 +178,7 @@ def replay_bag(
                     copy = encode_pointcloud2(ts, cloud.points, cloud.stamp_ns, cloud.frame_id)
                     w.write(cfg.cloud_topic, CLOUD_TYPES[0], copy, bag_ns)
                 try:
-                    planner.add_scan(cloud.points, cloud.stamp)
+                    (nav or planner).add_scan(cloud.points, cloud.stamp)
                 except PointCloudError as e:
                     summary.bad_clouds += 1
                     summary.first_error = summary.first_error or f"at {cloud.stamp:.3f} s: {e}"
@@ -157,14 +186,30 @@ def replay_bag(
                 except HistoryError:
                     summary.bad_clouds += 1  # a cloud not after the previous one
                     continue
-                try:
-                    plan = planner.plan(goal=goal)
-                except HistoryError:
-                    summary.waiting += 1
-                    continue
+                info: dict = {}
+                if nav is None:
+                    try:
+                        plan = planner.plan(goal=goal)
+                    except HistoryError:
+                        summary.waiting += 1
+                        continue
+                    chosen = plan.chosen_path
+                else:
+                    pose, ok = interpolate_poses(poses, np.array([cloud.stamp_ns]), gap_ns)
+                    if not ok[0]:
+                        summary.no_pose += 1
+                        continue
+                    cmd = nav.step(pose[0], cloud.stamp, cfg.goal_map)
+                    summary.navigator[cmd.status] += 1
+                    if cmd.plan is None:
+                        summary.waiting += cmd.status == "waiting"
+                        continue
+                    plan = cmd.plan
+                    chosen = to_robot_frame(cmd.path, pose[0]) if len(cmd.path) else None
+                    said = {"status": cmd.status, "reason": cmd.reason, "chosen": cmd.chosen}
+                    info = {"navigator": said | {"pose": pose[0].tolist()}}
                 summary.plans += 1
-                summary.statuses[plan.status] += 1
-                chosen = plan.chosen_path
+                summary.statuses[plan.status if nav is None else cmd.plan_status] += 1
                 path = path_msg(
                     ts, cloud.stamp_ns, cloud.frame_id, chosen if chosen is not None else [], z
                 )
@@ -175,11 +220,11 @@ def replay_bag(
                     cloud.frame_id,
                     plan.trajectories,
                     z,
-                    plan.chosen,
-                    plan.blocked,
+                    plan.chosen if nav is None else cmd.chosen,
+                    plan.blocked if nav is None else cmd.vetoed,
                 )
                 w.write(cfg.markers_topic, MARKERS_TYPE, markers, bag_ns)
-                text = json.dumps(plan.to_json(), allow_nan=False)
+                text = json.dumps(plan.to_json() | info, allow_nan=False)
                 w.write(cfg.status_topic, STRING_TYPE, ts.types[STRING_TYPE](data=text), bag_ns)
             if summary.clouds and summary.bad_clouds > cfg.max_bad_share * summary.clouds:
                 raise BagError(
