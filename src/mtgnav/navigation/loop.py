@@ -275,7 +275,8 @@ def navigate(
     """Drive from ``start`` = (x, y, yaw) to ``goal`` = (x, y) (map frame).
 
     ``planner``: a ``Planner`` (wrapped in a ``Navigator`` with ``cfg.navigator``) or a
-    ``Navigator``; either is reset first, so one loaded planner drives run after run.
+    ``Navigator``; either is reset first (with ``route`` as its route), so one loaded planner
+    drives run after run.
     ``seed`` draws the pedestrians, the lidar noise and the motion and odometry noise, so a run
     repeats exactly for a seed (and every planner given the same seed meets the same people).
     ``shortest`` (the traversable path length, computed when None) sets the time limit.
@@ -285,12 +286,8 @@ def navigate(
     ``seed``, updated on every odometry tick); None: the true pose.
     """
     cfg = cfg or NavConfig()
-    if isinstance(planner, Navigator):
-        nav = planner
-        nav.reset(route)
-    else:
-        nav = Navigator(planner, cfg.navigator, route)
-        nav.reset()
+    nav = planner if isinstance(planner, Navigator) else Navigator(planner, cfg.navigator)
+    nav.reset(route)
     planner = nav.planner
     settings = world.settings
     sensor, task = settings.sensor, settings.task

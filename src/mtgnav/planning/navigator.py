@@ -214,12 +214,11 @@ class Navigator:
         self._reset_state()
 
     def reset(self, route: Route | None = None) -> None:
-        """A new run: the planner's history, the memory and every rule's state start afresh
-        (``route`` replaces the route when given)."""
+        """A new run (a new goal): the planner's history, the memory and every rule's state
+        start afresh, with ``route`` as the route (None: none)."""
         self.planner.reset()
         self.memory.reset()
-        if route is not None:
-            self.route = route
+        self.route = route
         self._reset_state()
 
     def _reset_state(self) -> None:
