@@ -32,11 +32,11 @@ short reason. The rules, in the order ``step`` applies them:
   behind (the route round a building is not undone by turning back at once).
 - **No clear path** (every path vetoed): with moving obstacles within ``yield_range`` the robot
   first waits for them (yielding, up to ``yield_wait`` s). Then a dead end is remembered where
-  it happened; the robot turns to face the best frontier ("recovering") and drives there; with
-  no frontier (or when that fails too) it turns in place by ``recovery_turn_deg`` steps
-  (towards the target's side, the same way on), replanning after each, committed while it
-  recovers and for ``escape_distance`` metres of its first clear path; after
-  ``max_recovery_deg`` of such turns: "stuck".
+  it happened and the robot turns in place by ``recovery_turn_deg`` steps ("recovering",
+  towards the target's side, the same way on), replanning after each, committed while it
+  recovers and for ``escape_distance`` metres of its first clear path. After
+  ``max_recovery_deg`` of such turns it turns to face the best frontier and drives there (once
+  per recovery); with none left: "stuck".
 - **Too short a history** (the first second): "waiting".
 
 Statuses: driving, turning, waiting, yielding, recovering, reached, stuck (``STATUSES``).
@@ -101,8 +101,8 @@ class NavigatorConfig:
     escape_distance: float = 10.0
     face_tolerance_deg: float = 3.0  # a turn in place ends this close to its heading
     stall_gain: float = 2.0  # progress counts when the goal comes this much closer ...
-    stall_distance: float = 60.0  # ... within this much driving ...
-    stall_time: float = 120.0  # ... or this many seconds
+    stall_distance: float = 40.0  # ... within this much driving ...
+    stall_time: float = 60.0  # ... or this many seconds
     frontier_radius: float = 3.0  # a frontier driven to is reached this close
     yield_speed: float = 0.5  # [m/s] when a moving obstacle is on the path ahead
     yield_wait: float = 4.0  # [s] of yielding before going round (0: never yield)
@@ -432,23 +432,21 @@ class Navigator:
         self.yield_since = None
         if self.turned == 0:
             self.memory.add_dead_end(pose[:2])
-        if self.turned == 0 and not self.tried_frontier:
-            self.tried_frontier = True
-            frontier = self.memory.best_frontier(pose[:2], goal)
-            if frontier is not None:
-                self.frontier = frontier
-                rel = to_robot_frame(frontier, pose)
-                self.target_yaw = pose[2] + math.atan2(rel[1], rel[0])
-                self.mode, self.turn_kind = "turn", "recovering"
-                self.commit_left = max(self.commit_left, cfg.escape_distance)
-                self.reason = (
-                    f"dead end: turning to the best unexplored branch "
-                    f"{math.dist(pose[:2], frontier):.0f} m away"
-                )
-                return
         if self.turned >= cfg.max_recovery_deg - 1e-9:
-            self.stuck = True
-            self.reason = f"no clear path after turning {self.turned:.0f} deg"
+            frontier = None if self.tried_frontier else self.memory.best_frontier(pose[:2], goal)
+            if frontier is None:
+                self.stuck = True
+                self.reason = f"no clear path after turning {self.turned:.0f} deg"
+                return
+            self.tried_frontier, self.frontier, self.turned = True, frontier, 0.0
+            rel = to_robot_frame(frontier, pose)
+            self.target_yaw = pose[2] + math.atan2(rel[1], rel[0])
+            self.mode, self.turn_kind = "turn", "recovering"
+            self.commit_left = max(self.commit_left, cfg.escape_distance)
+            self.reason = (
+                f"dead end: turning to the best unexplored branch "
+                f"{math.dist(pose[:2], frontier):.0f} m away"
+            )
             return
         if self.turned == 0:  # a new recovery: turn towards the target's side, from here on
             self.side = 1.0 if target_r[1] >= 0 else -1.0
