@@ -30,7 +30,6 @@ back to.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -105,8 +104,8 @@ class PlanRecord:
         blocked: (K,) bool, vetoed by a hard critic (clearance); status: the plan's status as
             the navigator judged it; committed: no goal behind (a route taken after a turn to
             the goal or out of a dead end).
-        latency_ms: wall time of the navigator's step that planned (with the oracle's ground
-            truth) [ms]; command: the navigator's status after it.
+        latency_ms: wall time of ``Planner.plan`` (with the oracle's ground truth) [ms];
+            command: the navigator's status after it.
     """
 
     t: float
@@ -351,24 +350,13 @@ def navigate(
             if record:
                 near = people[np.hypot(*(people[:, :2] - pose[:2]).T) < 40.0][:, :3]
                 scans.append(ScanRecord(t, pose, _scan_points(scan), near))
-        began = time.perf_counter()
         cmd = nav.step(believed, t, goal_a)
         statuses[cmd.status] = statuses.get(cmd.status, 0) + 1
         if cmd.plan is not None:
-            latency = 1e3 * (time.perf_counter() - began)
             plans.append(
-                PlanRecord(
-                    t,
-                    pose.copy(),
-                    cmd.plan.trajectories,
-                    cmd.chosen,
-                    cmd.vetoed,
-                    cmd.plan_status,
-                    cmd.committed,
-                    latency,
-                    cmd.status,
-                )  # fmt: skip
-            )
+                PlanRecord(t, pose.copy(), cmd.plan.trajectories, cmd.chosen, cmd.vetoed,
+                           cmd.plan_status, cmd.committed, cmd.plan_ms, cmd.status)
+            )  # fmt: skip
         if cmd.status == "stuck":
             outcome = "stuck"
             break

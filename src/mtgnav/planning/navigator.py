@@ -45,6 +45,7 @@ Statuses: driving, turning, waiting, yielding, recovering, reached, stuck (``STA
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
@@ -162,6 +163,7 @@ class NavCommand:
     vetoed: np.ndarray | None = None  # (K,) bool of ``plan``: hard-vetoed (blocked)
     committed: bool = False  # ``plan`` was judged with no goal behind
     plan_status: str | None = None  # ``plan``'s status as judged (planner.STATUSES)
+    plan_ms: float | None = None  # wall time of ``Planner.plan`` for ``plan`` [ms]
 
 
 def guard_obstacles(
@@ -247,6 +249,7 @@ class Navigator:
         self.obstacles = self.moving = np.zeros((0, 2))  # robot frame, the newest scan's
         self.slow = False
         self.stamp = 0.0
+        self.plan_ms = 0.0
         self.stuck = False
         self.reason = "waiting for the first scans"
         self.last: tuple | None = None  # (plan, chosen, vetoed, committed, status), newest
@@ -356,8 +359,10 @@ class Navigator:
         target = self._target(pose, goal)
         self.target = target.copy()
         target_r = to_robot_frame(target, pose)
+        began = time.perf_counter()
         try:
             plan = self.planner.plan(goal=target_r)
+            self.plan_ms = 1e3 * (time.perf_counter() - began)
         except HistoryError:  # the first scans: too short a history, stand still
             self.reason = "waiting for the history to fill"
             return None
@@ -530,7 +535,7 @@ class Navigator:
         extra = {}
         if last is not None and last[0] is plan:
             keys = ("chosen", "vetoed", "committed", "plan_status")
-            extra = dict(zip(keys, last[1:], strict=True))
+            extra = dict(zip(keys, last[1:], strict=True)) | {"plan_ms": self.plan_ms}
         target = None if status in ("reached", "stuck") else self.target
         base = {"reason": reason, "plan": plan, "target": target, **extra}
         if status is not None:
