@@ -242,7 +242,7 @@ def drive_command(
     """(v, w) the driver commands for a navigator command from ``state`` (5,) (as the robot
     believes it): pursuit along the path under its speed cap, a turn in place after stopping,
     else standing."""
-    if cmd.status in ("driving", "yielding") and pursuit is not None:
+    if cmd.status in ("driving", "yielding") and len(cmd.path) >= 2 and pursuit is not None:
         if cmd.max_speed is not None and cmd.max_speed <= 0:
             return 0.0, 0.0
         v, w, _ = pursuit_command(pursuit, state, motion)

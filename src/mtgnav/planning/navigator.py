@@ -545,7 +545,7 @@ class Navigator:
                               heading=self.target_yaw, **base)  # fmt: skip
         if self.mode != "follow":
             kind = "yielding" if self._yielding() else "waiting"
-            return NavCommand(kind, path=empty, path_id=self.path_id, **base)
+            return NavCommand(kind, max_speed=0.0, path=empty, path_id=self.path_id, **base)
         path = self.path[self.path_index :]
         nxt = path[min(1, len(path) - 1)] if len(path) else None
         far = np.flatnonzero(np.hypot(*(path - path[0]).T) >= self.planner.config.lookahead)
