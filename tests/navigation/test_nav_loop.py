@@ -9,8 +9,9 @@ from nav_worlds import hand_map, settings
 
 from mtgnav.navigation import NavConfig, NavWorld, navigate
 from mtgnav.navigation.benchmark import make_planner
-from mtgnav.navigation.loop import Contacts, run_outcome
-from mtgnav.planning.navigator import NavigatorConfig
+from mtgnav.navigation.loop import Contacts, drive_command, run_outcome
+from mtgnav.navigation.robot import MotionConfig, Pursuit
+from mtgnav.planning.navigator import NavCommand, NavigatorConfig
 from mtgnav.spec import SensorSpec
 from mtgnav.world.classes import Cls
 from mtgnav.world.people import Crowd
@@ -194,3 +195,18 @@ def test_a_person_walking_into_the_robot_at_rest_does_not_end_the_run(lane):
                    crowd=walker)  # fmt: skip
     assert run.contacts_standing == 1  # while the history filled, the robot standing
     assert run.outcome == "reached"
+
+
+def test_the_driver_follows_only_the_commands_own_path():
+    motion = MotionConfig()
+    old = Pursuit.along(np.array([[0.0, 0.0], [10.0, 0.0]]))  # the path followed before
+    state = np.array([0.0, 0.0, 0.0, 1.0, 0.0])
+    drive = NavCommand("driving", "", old.path, 1)
+    assert drive_command(drive, state, old, motion)[0] > 0
+    waiting = NavCommand("yielding", "people in the way", np.zeros((0, 2)), 1, max_speed=0.0)
+    assert drive_command(waiting, state, old, motion) == (0.0, 0.0)  # stands, path or not
+    capped = NavCommand("yielding", "", old.path, 1, max_speed=0.5)
+    assert 0 < drive_command(capped, state, old, motion)[0] <= 0.5
+    turn = NavCommand("turning", "", np.zeros((0, 2)), 1, heading=1.0)
+    assert drive_command(turn, state, old, motion) == (0.0, 0.0)  # stops before turning
+    assert drive_command(turn, state * [1, 1, 1, 0, 0], old, motion)[1] > 0
