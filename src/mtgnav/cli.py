@@ -221,12 +221,29 @@ def cmd_navigate(args: argparse.Namespace) -> int:
     from mtgnav.navigation.commands import navigate_command
     from mtgnav.navigation.world import NavigationError
 
-    if args.world is None or args.planner is None or len(args.planner) != 1:
-        raise NavigationError("navigate needs --world SEED|MAP and one --planner (or: benchmark)")
-    result = navigate_command(
-        args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz, args.seed,
-        args.config, args.set, overwrite=args.overwrite,
-    )  # fmt: skip
+    if args.planner is None or len(args.planner) != 1:
+        raise NavigationError("navigate needs one --planner (or: benchmark)")
+    if args.pair is not None:
+        if args.world is not None or args.start is not None or args.goal is not None:
+            raise NavigationError(
+                "--pair replays a benchmark pair: give --worlds N or --data DIR (with the "
+                "benchmark's --seed and --pairs), not --world, --start or --goal"
+            )
+        from mtgnav.navigation.commands import replay_pair_command
+
+        result = replay_pair_command(
+            args.pair, args.planner[0], args.out, args.worlds, args.pairs, args.seed, args.data,
+            args.config, args.set, args.replan_hz, quick=args.quick, overwrite=args.overwrite,
+        )  # fmt: skip
+    else:
+        if args.world is None:
+            raise NavigationError("navigate needs --world SEED|MAP (or --pair N, or: benchmark)")
+        if args.worlds is not None or args.pairs is not None or args.data is not None or args.quick:
+            raise NavigationError("--worlds, --pairs and --data go with --pair N (or benchmark)")
+        result = navigate_command(
+            args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz,
+            0 if args.seed is None else args.seed, args.config, args.set, overwrite=args.overwrite,
+        )  # fmt: skip
     r = result["run"]
     print(
         f"{r['planner']}: {r['outcome']} after {r['time_s']:.1f} s, {r['distance_m']:.1f} m driven "
@@ -287,6 +304,10 @@ def cmd_bag_plan(args: argparse.Namespace) -> int:
         markers_topic=args.markers_topic,
         copy_clouds=not args.no_clouds,
         goal=args.goal,
+        goal_map=args.goal_map,
+        pose_topic=args.pose_topic,
+        map_frame=args.map_frame or None,
+        base_frame=args.base_frame,
         format=args.format,
     )
     backend = "onnx" if str(args.generator).endswith(".onnx") else "torch"
@@ -611,6 +632,22 @@ def build_parser() -> argparse.ArgumentParser:
         "numbers are fine: --goal -10,0 or --goal=-10,0",
     )
     q.add_argument(
+        "--goal-map",
+        type=_pair,
+        default=None,
+        metavar="X,Y",
+        help="goal in the map frame [m]: a Navigator drives to it with the bag's poses "
+        "(--pose-topic) and /mtgnav/path is the path it follows",
+    )
+    q.add_argument(
+        "--pose-topic",
+        default=None,
+        help="with --goal-map: PoseStamped, PoseWithCovarianceStamped, Odometry or tf topic in "
+        "the map frame",
+    )
+    q.add_argument("--map-frame", default="map", help="frame of the poses ('' to skip the check)")
+    q.add_argument("--base-frame", default="base_link", help="robot frame (for a tf pose topic)")
+    q.add_argument(
         "--format",
         choices=["ros1", "ros2-sqlite3", "ros2-mcap"],
         default=None,
@@ -653,8 +690,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--goal", type=_pair, metavar="X,Y", help="goal, map frame [m] (e.g. --goal -10,40)"
     )
     nav.add_argument(
-        "--seed", type=int, default=0, help="scene, pedestrians, noise (and the pair if drawn)"
+        "--seed",
+        type=int,
+        default=None,
+        help="scene, pedestrians, noise (and the pair if drawn; default 0); with --pair: the "
+        "benchmark's seed (default 1)",
     )
+    nav.add_argument(
+        "--pair", type=int, help="replay pair N of the benchmark (--worlds/--data, --pairs, --seed)"
+    )
+    nav.add_argument("--worlds", type=int, help="with --pair: the benchmark's --worlds")
+    nav.add_argument("--pairs", type=int, help="with --pair: the benchmark's --pairs")
+    nav.add_argument("--data", type=Path, help="with --pair: the benchmark's --data")
+    nav.add_argument("--quick", action="store_true", help="with --pair: the benchmark's --quick")
     nav.add_argument("--out", type=Path, help="output folder (run.json, run.gif, run.mcap)")
     nav.add_argument(
         "--overwrite", action="store_true", help="replace an earlier run's files in --out"
