@@ -106,7 +106,7 @@ def test_out_of_order_stamps_are_refused_on_arrival():
 
 def test_old_entries_are_dropped():
     h = ScanHistory(SENSOR)
-    feed(h, scan_rate=10.0, odom_rate=50.0, until=30.0)
+    feed(h, scan_rate=10.0, odom_rate=50.0, until=30.0, v=np.sin, w=np.cos)
     assert len(h._scans) < 30 and len(h._odom) < 200
 
 

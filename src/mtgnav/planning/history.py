@@ -13,7 +13,12 @@ readings, and assembles the ``Observation`` the model was trained with:
   ``odometry_gap`` of t0 (else "stale"); the newest reading is held over that gap.
 - **Stale**: the newest scan older than ``max_scan_age`` than ``now`` (given, or the newest
   stamp on either stream).
-- **Out of order**: a stamp not after the previous one on its stream is refused on arrival.
+- **Out of order**: a stamp not after the previous one on its stream is refused on arrival,
+  unless it lies more than ``clock_jump`` before it: then the clock went back (or the previous
+  stamp was a glitch far ahead), so that stream's history is cleared and restarts from it (a
+  scan carries the warning ``clock_jump``).
+- **Types**: stamps, v and w must be real numbers (Python or NumPy ints and floats); anything
+  else is an ObservationError naming the argument.
 """
 
 from __future__ import annotations
@@ -27,7 +32,15 @@ import numpy as np
 from mtgnav.config import ConfigError
 from mtgnav.errors import MtgnavError
 from mtgnav.sensors.pointcloud import CloudConfig, PointCloudError, cloud_to_scan
-from mtgnav.sensors.scan import Observation, ObservationError, Scan
+from mtgnav.sensors.scan import (
+    MAX_ANGULAR_SPEED,
+    MAX_LINEAR_SPEED,
+    Observation,
+    ObservationError,
+    Scan,
+    describe,
+    real_number,
+)
 from mtgnav.spec import SensorSpec
 
 
@@ -48,9 +61,10 @@ class HistoryConfig:
     odometry_gap: float = 0.25
     max_scan_age: float = 1.0
     keep: float = 1.0  # extra seconds kept beyond the span the model needs
+    clock_jump: float = 1.0  # a stamp this far before its stream's newest: the clock went back
 
     def __post_init__(self) -> None:
-        for name in ("odometry_gap", "max_scan_age", "keep"):
+        for name in ("odometry_gap", "max_scan_age", "keep", "clock_jump"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ConfigError(f"HistoryConfig.{name} must be finite and >= 0, got {value!r}")
@@ -78,9 +92,10 @@ class _Entry:
 
 
 def _stamp(value: float, what: str) -> float:
-    stamp = float(value)
+    """A stamp [s] as a float: ObservationError for a non-number, HistoryError when not finite."""
+    stamp = real_number(value, f"{what} [s]")
     if not np.isfinite(stamp):
-        raise HistoryError("out_of_order", f"{what} stamp must be finite, got {value!r}")
+        raise HistoryError("out_of_order", f"{what} must be finite, got {value!r}")
     return stamp
 
 
@@ -109,8 +124,14 @@ class ScanHistory:
     def add_scan(self, cloud, stamp: float) -> None:
         """Add a sweep at ``stamp`` [s]: a ``Scan`` on the sensor's geometry or anything
         ``cloud_to_scan`` takes (raises PointCloudError on a bad cloud)."""
-        stamp = _stamp(stamp, "scan")
-        if self._scans and stamp <= self._scans[-1][0]:
+        stamp = _stamp(stamp, "the scan stamp")
+        jumped = ()
+        if self._scans and stamp < self._scans[-1][0] - self.cfg.clock_jump:
+            jumped = (
+                f"clock_jump: the scan stamp {stamp:.3f} s lies {self._scans[-1][0] - stamp:.3f} s "
+                "before the previous scan's; the scan history was cleared",
+            )
+        elif self._scans and stamp <= self._scans[-1][0]:
             raise HistoryError(
                 "out_of_order",
                 f"scan stamp {stamp:.3f} s is not after the previous scan's "
@@ -122,10 +143,12 @@ class ScanHistory:
                     f"the scan's beam layout {cloud.geometry.shape} differs from the sensor "
                     f"spec's {self._geometry.shape} (or its beam directions do)"
                 )
-            entry = _Entry(cloud, (), False)
+            entry = _Entry(cloud, jumped, False)
         else:
             binned = cloud_to_scan(cloud, self.sensor, stamp, self.cloud)
-            entry = _Entry(binned.scan, binned.warnings, binned.low_returns)
+            entry = _Entry(binned.scan, binned.warnings + jumped, binned.low_returns)
+        if jumped:
+            self._scans.clear()
         self._scans.append((stamp, entry))
         span = (self.sensor.n_scans - 1) * self.sensor.scan_period + self.tolerance + self.cfg.keep
         while self._scans[0][0] < stamp - span:
@@ -133,16 +156,24 @@ class ScanHistory:
 
     def add_odometry(self, v: float, w: float, stamp: float) -> None:
         """Add a velocity reading: linear v [m/s], angular w [rad/s] at ``stamp`` [s]."""
-        stamp = _stamp(stamp, "odometry")
+        stamp = _stamp(stamp, "the odometry stamp")
+        v, w = real_number(v, "odometry v [m/s]"), real_number(w, "odometry w [rad/s]")
         if not (np.isfinite(v) and np.isfinite(w)):
             raise HistoryError("out_of_order", f"odometry must be finite, got v={v!r}, w={w!r}")
-        if self._odom and stamp <= self._odom[-1][0]:
+        if abs(v) > MAX_LINEAR_SPEED or abs(w) > MAX_ANGULAR_SPEED:
+            raise ObservationError(
+                f"odometry v={v:g} m/s, w={w:g} rad/s lies beyond the plausible "
+                f"+-{MAX_LINEAR_SPEED:g} m/s, +-{MAX_ANGULAR_SPEED:g} rad/s: bad odometry, dropped"
+            )
+        if self._odom and stamp < self._odom[-1][0] - self.cfg.clock_jump:
+            self._odom.clear()  # the clock went back: readings "from the future" are useless
+        elif self._odom and stamp <= self._odom[-1][0]:
             raise HistoryError(
                 "out_of_order",
                 f"odometry stamp {stamp:.3f} s is not after the previous reading's "
                 f"{self._odom[-1][0]:.3f} s",
             )
-        self._odom.append((stamp, float(v), float(w)))
+        self._odom.append((stamp, v, w))
         span = self.sensor.n_velocities * self.sensor.velocity_period + self.cfg.keep
         span += self.cfg.odometry_gap + self.sensor.n_scans * self.sensor.scan_period
         while self._odom[0][0] < stamp - span:
@@ -199,10 +230,11 @@ class ScanHistory:
 
     def sensed(self, now: float | None = None) -> Sensed:
         """The observation of the newest scan with its history; raises HistoryError."""
+        now = None if now is None else _stamp(now, "now")
         if self._scans:
             t0 = self._scans[-1][0]
             latest = max(t0, self._odom[-1][0] if self._odom else t0)
-            now = latest if now is None else float(now)
+            now = latest if now is None else now
             if now - t0 > self.cfg.max_scan_age:
                 raise HistoryError(
                     "stale",
@@ -221,6 +253,21 @@ class ScanHistory:
         return Sensed(obs, t0, warnings, any(e.low_returns for e in entries))
 
 
+def _velocity(velocity, n: int) -> np.ndarray:
+    """(n, 2) float32 readings from one (v, w) or (n, 2) numbers; ObservationError otherwise."""
+    try:
+        arr = np.asarray(velocity) if isinstance(velocity, list | tuple | np.ndarray) else None
+    except ValueError:  # a ragged list
+        arr = None
+    if arr is None or arr.dtype.kind not in "iuf" or arr.shape not in ((2,), (n, 2)):
+        raise ObservationError(
+            f"velocity must be one (v, w) or ({n}, 2) readings [m/s, rad/s], oldest first, got "
+            f"{describe(velocity)}"
+        )
+    arr = arr.astype(np.float32)
+    return np.tile(arr, (n, 1)) if arr.shape == (2,) else arr
+
+
 def sensed_from_clouds(
     clouds: list,
     sensor: SensorSpec,
@@ -235,6 +282,11 @@ def sensed_from_clouds(
     """
     cloud = cloud or CloudConfig()
     s = sensor.n_scans
+    if not isinstance(clouds, list | tuple):
+        raise ObservationError(
+            f"clouds must be a list of 1 to {s} clouds (oldest first), got {describe(clouds)}"
+        )
+    vel = _velocity(velocity, sensor.n_velocities)
     if not 1 <= len(clouds) <= s:
         raise HistoryError("too_short", f"give 1 to {s} clouds (oldest first), got {len(clouds)}")
     binned = []
@@ -251,9 +303,6 @@ def sensed_from_clouds(
             f"repeated_scans: {len(binned)} cloud(s) for {s} scans; the oldest repeated"
         )
         binned = [binned[0]] * (s - len(binned)) + binned
-    vel = np.asarray(velocity, dtype=np.float32)
-    if vel.shape == (2,):
-        vel = np.tile(vel, (sensor.n_velocities, 1))
     obs = Observation(
         np.stack([b.scan.ranges for b in binned]),
         np.stack([b.scan.intensity for b in binned]),

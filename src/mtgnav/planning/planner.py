@@ -38,7 +38,7 @@ from mtgnav.generators.api import (
 from mtgnav.planning.history import HistoryConfig, ScanHistory, Sensed, sensed_from_clouds
 from mtgnav.planning.safety import SafetyConfig, path_clearance, truncate_paths, visible_obstacles
 from mtgnav.sensors.pointcloud import CloudConfig
-from mtgnav.sensors.scan import Observation, ObservationError
+from mtgnav.sensors.scan import Observation, ObservationError, describe
 from mtgnav.spec import SensorSpec, TaskSpec
 
 STATUSES = ("ok", "no_goal", "no_clear_path", "goal_behind", "goal_reached")
@@ -186,6 +186,22 @@ def next_waypoint(path: np.ndarray, lookahead: float) -> np.ndarray:
     return np.asarray(path[far[0] if len(far) else -1], dtype=np.float64)
 
 
+def _goal(goal) -> np.ndarray:
+    """A goal (x, y) [m] as (2,) float64; PlanningError for anything but two finite numbers."""
+    try:
+        arr = np.asarray(goal) if isinstance(goal, list | tuple | np.ndarray) else None
+    except ValueError:  # a ragged list
+        arr = None
+    if arr is None or arr.dtype.kind not in "iuf" or arr.size != 2:
+        raise PlanningError(
+            f"goal must be (x, y): two numbers [m] in the robot frame, got {describe(goal)}"
+        )
+    xy = arr.astype(np.float64).reshape(2)
+    if not np.all(np.isfinite(xy)):
+        raise PlanningError(f"goal must be finite, got {goal!r}")
+    return xy
+
+
 def _load(
     name_or_path: str | os.PathLike,
     backend: str,
@@ -310,11 +326,7 @@ class Planner:
                 f"spec's {self.sensor.geometry().shape} (or its beam directions do)"
             )
         obs.validate(self.sensor.n_scans, self.sensor.n_velocities)
-        goal_xy = None
-        if goal is not None:
-            goal_xy = np.asarray(goal, dtype=np.float64).reshape(-1)
-            if goal_xy.shape != (2,) or not np.all(np.isfinite(goal_xy)):
-                raise PlanningError(f"goal must be a finite (x, y) in metres, got {goal!r}")
+        goal_xy = None if goal is None else _goal(goal)
         out = self.generator.generate(obs)
         raw = out.trajectories
         obstacles = visible_obstacles(obs, self.sensor, self.config.safety)

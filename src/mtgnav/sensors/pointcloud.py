@@ -23,7 +23,12 @@ A cloud is binned onto the organised range image of a ``SensorSpec`` (its rings 
 - **Columns**: azimuths are binned into the spec's columns; the nearest return of each cell is
   kept (a real lidar's azimuth steps are irregular: doubled columns keep their nearest return,
   skipped ones stay empty, as no-return cells).
-- **Intensity**: taken as given on the 0-255 scale (clipped). A cloud without intensity gets
+- **Intensity**: taken as given on the 0-255 scale the models were trained on, with three
+  repairs, each with a warning naming the range found: a cloud whose finite intensities all lie
+  in [0, 1], some of them fractional (a driver that normalises), is rescaled by 255
+  (``intensity_scale``); values outside [0, 255] (16-bit reflectivity, a garbled field) are
+  clipped to it (``intensity_range``); NaN or infinite intensities are missing: those returns
+  get ``missing_intensity`` (``intensity_nan``). A cloud without intensity gets
   ``missing_intensity`` (default 50, the simulator's concrete sidewalk) at every return and the
   ``intensity_missing`` warning: the shipped models read intensity, so without it they cannot
   tell surfaces of the same height apart (a road from a sidewalk); the planner's safety check
@@ -45,7 +50,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mtgnav.config import ConfigError
-from mtgnav.sensors.scan import ObservationError, Scan
+from mtgnav.sensors.scan import ObservationError, Scan, describe
 from mtgnav.spec import SensorSpec
 
 _RING_FIELDS = ("ring", "channel")
@@ -169,7 +174,10 @@ def as_points(cloud) -> CloudArrays:
     """The columns of a cloud given as a PCD path, a structured array or an N x 3/4/5 array."""
     if isinstance(cloud, str | os.PathLike):
         cloud = read_pcd(cloud)
-    arr = np.asarray(cloud)
+    try:
+        arr = np.asarray(cloud)
+    except ValueError as e:  # a ragged list
+        raise PointCloudError(f"a cloud must be an N x 3/4/5 array, got {describe(cloud)}") from e
     if arr.dtype.names is not None:
         names = arr.dtype.names
         missing = [f for f in ("x", "y", "z") if f not in names]
@@ -177,6 +185,10 @@ def as_points(cloud) -> CloudArrays:
             raise PointCloudError(
                 f"the cloud has no field(s) {missing} (fields: {list(names)}); x, y, z are needed"
             )
+        used = [f for f in ("x", "y", "z", "intensity", *_RING_FIELDS) if f in names]
+        odd = [f"{f} ({arr.dtype[f]})" for f in used if arr.dtype[f].kind not in "iuf"]
+        if odd:
+            raise PointCloudError(f"the cloud's field(s) {', '.join(odd)} must hold numbers")
         arr = arr.reshape(-1)
         xyz = np.stack([arr[f].astype(np.float64) for f in ("x", "y", "z")], axis=-1)
         inten = arr["intensity"].astype(np.float64) if "intensity" in names else None
@@ -186,9 +198,9 @@ def as_points(cloud) -> CloudArrays:
         if arr.ndim != 2 or arr.shape[1] not in (3, 4, 5):
             raise PointCloudError(
                 f"a point array must be N x 3 (x, y, z), N x 4 (+ intensity) or N x 5 (+ ring), "
-                f"got shape {arr.shape}"
+                f"got {describe(cloud) if arr.dtype.kind == 'O' else f'shape {arr.shape}'}"
             )
-        if not np.issubdtype(arr.dtype, np.number):
+        if arr.dtype.kind not in "iuf":
             raise PointCloudError(f"a point array must be numeric, got dtype {arr.dtype}")
         arr = arr.astype(np.float64)
         xyz = arr[:, :3]
@@ -344,6 +356,37 @@ def _rings_from_field(
     return ring, warnings
 
 
+def trained_intensity(values: np.ndarray, cfg: CloudConfig) -> tuple[np.ndarray, list[str]]:
+    """Intensities (M,) of a cloud's returns on the trained 0-255 scale, (M,) uint8, and the
+    warnings of the repairs made (module docstring): non-finite -> ``missing_intensity``,
+    all in [0, 1] with a fraction -> x 255, outside [0, 255] -> clipped."""
+    values = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(values)
+    notes = []
+    if not finite.all():
+        notes.append(
+            f"intensity_nan: {int((~finite).sum())} of {len(values)} returns have a NaN or "
+            f"infinite intensity; given missing_intensity {cfg.missing_intensity}"
+        )
+    vals = values[finite]
+    if len(vals):
+        lo, hi = float(vals.min()), float(vals.max())
+        if lo >= 0 and hi <= 1 and np.any(vals != np.round(vals)):
+            notes.append(
+                f"intensity_scale: intensities lie in [{lo:.3g}, {hi:.3g}] (a driver that "
+                "normalises to 0-1); rescaled by 255 to the trained 0-255 scale"
+            )
+            values = values * 255.0
+        elif lo < 0 or hi > 255:
+            outside = int(((vals < 0) | (vals > 255)).sum())
+            notes.append(
+                f"intensity_range: intensities span [{lo:.3g}, {hi:.3g}], outside the trained "
+                f"0-255 scale; {outside} of {len(values)} clipped to it"
+            )
+    out = np.clip(np.rint(np.where(finite, values, cfg.missing_intensity)), 0, 255)
+    return out.astype(np.uint8), notes
+
+
 def cloud_to_scan(
     cloud, sensor: SensorSpec, stamp: float = 0.0, cfg: CloudConfig | None = None
 ) -> CloudScan:
@@ -408,8 +451,8 @@ def cloud_to_scan(
     ranges[flat] = rng[pick]
     intensity = np.zeros(n_rings * n_cols, np.uint8)
     if cols.intensity is not None:
-        inten = cols.intensity[src[pick]]
-        intensity[flat] = np.clip(np.rint(np.nan_to_num(inten, nan=0.0)), 0, 255)
+        intensity[flat], notes = trained_intensity(cols.intensity[src[pick]], cfg)
+        warnings += notes
     else:
         intensity[flat] = cfg.missing_intensity
         warnings.append(

@@ -8,6 +8,7 @@ counter-clockwise (from the robot's right to its left), zero straight ahead.
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,39 @@ MAX_ANGULAR_SPEED = 20.0  # [rad/s]
 
 class ObservationError(MtgnavError, ValueError):
     """Sensor data is malformed (wrong shape, NaN, empty)."""
+
+
+def describe(value) -> str:
+    """A short account of a value for an error message: an array's shape and dtype, a list's
+    length, else its repr (cut to 60 characters) and type."""
+    if isinstance(value, np.ndarray):
+        return f"an array of shape {value.shape} and dtype {value.dtype}"
+    if isinstance(value, list | tuple):
+        return f"a {type(value).__name__} of {len(value)} item(s)"
+    text = repr(value)
+    text = text if len(text) <= 60 else text[:57] + "..."
+    return f"{text} ({type(value).__name__})"
+
+
+def real_number(value, what: str, error: type[MtgnavError] = ObservationError) -> float:
+    """``value`` as a float when it is a real number (a Python or NumPy int or float, or a 0-d
+    numeric array), else ``error`` naming ``what``, what was given and what is expected. Not
+    checked for finiteness; booleans and strings are refused."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        return float(value)
+    if isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_):
+        return float(value)
+    raise error(f"{what} must be a real number, got {describe(value)}")
+
+
+def _check_array(value, what: str, expected: str) -> None:
+    """ObservationError unless ``value`` is a numeric (not boolean) NumPy array."""
+    if not isinstance(value, np.ndarray):
+        raise ObservationError(
+            f"{what} must be a NumPy array of numbers {expected}, got {describe(value)}"
+        )
+    if value.dtype.kind not in "iuf":
+        raise ObservationError(f"{what} must be numbers {expected}, got dtype {value.dtype}")
 
 
 @dataclass
@@ -41,6 +75,12 @@ class Scan:
     stamp: float = 0.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.geometry, LidarGeometry):
+            raise ObservationError(
+                f"Scan.geometry must be a LidarGeometry, got {describe(self.geometry)}"
+            )
+        _check_array(self.ranges, "Scan.ranges", "[m] of shape (R, W)")
+        _check_array(self.intensity, "Scan.intensity", "0-255 of shape (R, W)")
         if self.ranges.shape != self.geometry.shape or self.intensity.shape != self.ranges.shape:
             raise ObservationError(
                 f"scan arrays {self.ranges.shape}/{self.intensity.shape} do not match the "
@@ -74,10 +114,25 @@ class Observation:
     velocities: np.ndarray
     geometry: LidarGeometry
 
+    def __post_init__(self) -> None:
+        self._check_types()
+
+    def _check_types(self) -> None:
+        """ObservationError unless every field has its type (arrays of numbers, a geometry);
+        cheap, so every generator call gets the project's error for a list or None."""
+        _check_array(self.ranges, "Observation.ranges", "[m] of shape (S, R, W)")
+        _check_array(self.intensity, "Observation.intensity", "0-255 of shape (S, R, W)")
+        _check_array(self.velocities, "Observation.velocities", "[m/s, rad/s] of shape (V, 2)")
+        if not isinstance(self.geometry, LidarGeometry):
+            raise ObservationError(
+                f"Observation.geometry must be a LidarGeometry, got {describe(self.geometry)}"
+            )
+
     def validate(
         self, n_scans: int = SensorSpec.n_scans, n_velocities: int = SensorSpec.n_velocities
     ) -> Observation:
         """Raise ObservationError naming the problem; return self when the data is usable."""
+        self._check_types()
         r, w = self.geometry.shape
         if self.ranges.shape != (n_scans, r, w):
             raise ObservationError(
@@ -88,8 +143,6 @@ class Observation:
             raise ObservationError(
                 f"intensity shape {self.intensity.shape} differs from ranges {self.ranges.shape}"
             )
-        if not np.issubdtype(np.asarray(self.ranges).dtype, np.number):
-            raise ObservationError(f"ranges must be numbers [m], got dtype {self.ranges.dtype}")
         if not np.all(np.isfinite(self.ranges)):
             raise ObservationError("ranges contain NaN or infinite values")
         if np.any(self.ranges < 0):
@@ -100,9 +153,7 @@ class Observation:
                 f"ranges: scan(s) {np.flatnonzero(empty).tolist()} have no returns "
                 "(all zero or NaN: a dead or blocked lidar)"
             )
-        inten = np.asarray(self.intensity)
-        if not np.issubdtype(inten.dtype, np.number) or inten.dtype == np.bool_:
-            raise ObservationError(f"intensity must be numbers 0-255, got dtype {inten.dtype}")
+        inten = self.intensity
         if not np.all(np.isfinite(inten)) or inten.min() < 0 or inten.max() > 255:
             raise ObservationError(
                 f"intensity must lie in [0, 255] (uint8 reflectivity), got values in "
