@@ -12,7 +12,7 @@ readings, and assembles the ``Observation`` the model was trained with:
   readings must reach back to the oldest of these times ("too_short") and forward to within
   ``odometry_gap`` of t0 (else "stale"); the newest reading is held over that gap.
 - **Stale**: the newest scan older than ``max_scan_age`` than ``now`` (given, or the newest
-  stamp on either stream).
+  stamp on either stream), or more than ``clock_jump`` after it (the clock went back).
 - **Out of order**: a stamp not after the previous one on its stream is refused on arrival,
   unless it lies more than ``clock_jump`` before it: then the clock went back (or the previous
   stamp was a glitch far ahead), so that stream's history is cleared and restarts from it (a
@@ -240,6 +240,12 @@ class ScanHistory:
                     "stale",
                     f"the newest scan ({t0:.3f} s) is {now - t0:.3f} s old, more than "
                     f"max_scan_age {self.cfg.max_scan_age:g} s",
+                )
+            if t0 - now > self.cfg.clock_jump:
+                raise HistoryError(
+                    "stale",
+                    f"the newest scan ({t0:.3f} s) lies {t0 - now:.3f} s after now ({now:.3f} s), "
+                    f"more than clock_jump {self.cfg.clock_jump:g} s: the clock went back",
                 )
         entries = self._pick_scans()
         t0 = self._scans[-1][0]
