@@ -197,7 +197,11 @@ class Soak:
         judged from the inputs accepted, a little stricter than the history itself."""
         if not self.scans.stamps or not self.odom.stamps:
             return False
-        s, period, tol = self.sensor.n_scans, self.sensor.scan_period, self.planner.history.tolerance
+        s, period, tol = (
+            self.sensor.n_scans,
+            self.sensor.scan_period,
+            self.planner.history.tolerance,
+        )
         scans = np.array(self.scans.stamps)
         t0 = scans[-1]
         if now - t0 > self.hcfg.max_scan_age - MARGIN:
