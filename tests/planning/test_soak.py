@@ -66,10 +66,15 @@ What is checked, every cycle:
 - Memory: the history stays bounded; in the long run the process's resident memory grows by
   less than 5 MB from the end of the first block (the warm-up) to the end.
 
-``test_soak_short`` runs one block in CI; ``test_soak_long`` (marked ``slow``, not in the
-default run: ``pytest -m slow tests/planning/test_soak.py``) runs 100,000 cycles
-(``MTGNAV_SOAK_CYCLES``), about 2.8 h of simulated time, through the classical ``straight``
-generator and the shipped ``mtg`` through ONNX Runtime.
+The Navigator (``planning.navigator``) gets the same inputs (``NavSoak``), its commands
+moving the robot: ``step`` must never raise, answer a navigator status (never "stuck" in the
+open), emit finite numbers only, and plan at its cadence whenever the window is whole.
+
+``test_soak_short`` and ``test_soak_short_navigator`` run one block in CI (a 200,000-point
+cloud for the huge one); ``test_soak_long`` (marked ``slow``, not in the default run:
+``pytest -m slow tests/planning/test_soak.py``) runs 100,000 cycles (``MTGNAV_SOAK_CYCLES``),
+about 2.8 h of simulated time, through the classical ``straight`` generator, the shipped
+``mtg`` through ONNX Runtime, and the Navigator around the latter.
 """
 
 import json
@@ -81,12 +86,15 @@ import numpy as np
 import pytest
 
 from mtgnav.planning import STATUSES, HistoryError, Plan, Planner
+from mtgnav.planning.navigator import STATUSES as NAV_STATUSES
+from mtgnav.planning.navigator import Navigator
 from mtgnav.sensors.pointcloud import PointCloudError
 from mtgnav.sensors.synthetic import box_observation
 
 LIDAR_PERIOD = 0.1  # [s] one cycle
 JITTER = 0.002  # [s] stamp jitter, either way
-GOAL = (10.0, 0.0)
+GOAL = (10.0, 0.0)  # robot frame
+NAV_GOAL = (1e5, 0.0)  # map frame, far ahead of the navigator's robot
 HISTORY_STATUSES = ("too_short", "stale", "out_of_order")
 BLOCK = 200  # cycles of the fault schedule, repeated
 # Fault schedule within a block: cycle offset -> fault.
@@ -180,6 +188,7 @@ class Soak:
 
     def __init__(self, planner: Planner, huge: int, seed: int = 0) -> None:
         self.planner = planner
+        self.robot: Planner | Navigator = planner  # what the inputs are given to
         self.sensor = planner.sensor
         self.hcfg = planner.config.history
         self.rng = np.random.default_rng(seed)
@@ -188,6 +197,7 @@ class Soak:
         self.offset = 0.0  # clock offset [s]
         self.last_odom: tuple[float, float, float] | None = None
         self.outcomes: dict[str, int] = {}
+        self.scanned = False  # whether the newest cycle's sweep was accepted
 
     def stamp(self, t: float) -> float:
         return t + self.offset + self.rng.uniform(-JITTER, JITTER)
@@ -213,16 +223,20 @@ class Soak:
         odom = self.odom.stamps
         return odom[0] <= oldest - MARGIN and odom[-1] >= t0 - self.hcfg.odometry_gap + MARGIN
 
+    def velocity(self, t: float) -> tuple[float, float]:
+        """The robot's (v [m/s], w [rad/s]) at sim time ``t``."""
+        return 0.8 + 0.2 * math.sin(0.01 * t), 0.1 * math.cos(0.02 * t)
+
     def add_odometry(self, t: float, fault: str | None) -> None:
         if fault == "odom_stall" and self.last_odom is not None:
             reading = self.last_odom  # the driver resends its last reading
         else:
-            v = math.nan if fault == "odom_nan" else 0.8 + 0.2 * math.sin(0.01 * t)
-            reading = (v, 0.1 * math.cos(0.02 * t), self.stamp(t))
+            v, w = self.velocity(t)
+            reading = (math.nan if fault == "odom_nan" else v, w, self.stamp(t))
         finite = math.isfinite(reading[0])
         accepted = finite and self.odom.accepts(reading[2], self.hcfg.clock_jump)
         try:
-            self.planner.add_odometry(*reading)
+            self.robot.add_odometry(*reading)
         except HistoryError as e:
             assert not accepted and e.status == "out_of_order", e
         else:
@@ -230,6 +244,7 @@ class Soak:
             self.last_odom = reading
 
     def add_scan(self, t: float, fault: str | None) -> None:
+        self.scanned = False
         if fault in ("drop", "outage"):
             return
         kind = fault if fault in self.clouds else "clean"
@@ -239,16 +254,17 @@ class Soak:
         bad_cloud = kind in ("nan_all", "empty")
         accepted = not bad_cloud and self.scans.accepts(stamp, self.hcfg.clock_jump)
         try:
-            self.planner.add_scan(self.clouds[kind], stamp)
+            self.robot.add_scan(self.clouds[kind], stamp)
         except PointCloudError:
             assert bad_cloud, f"cloud {kind!r} refused"
         except HistoryError as e:
             assert not accepted and e.status == "out_of_order", e
         else:
             assert accepted, f"scan at {stamp:.3f} s ({kind}) accepted, expected refused"
+        self.scanned = accepted
         if fault == "duplicate":
             with pytest.raises(HistoryError, match="out_of_order"):
-                self.planner.add_scan(self.clouds[kind], stamp)
+                self.robot.add_scan(self.clouds[kind], stamp)
 
     def cycle(self, c: int) -> None:
         """One lidar sweep's worth of input, then a plan, every answer checked."""
@@ -261,7 +277,10 @@ class Soak:
         self.add_odometry(t - LIDAR_PERIOD / 2, fault)
         self.add_odometry(t, fault)
         self.add_scan(t, fault)
-        now = t + self.offset
+        self.decide(c, fault, t + self.offset)
+
+    def decide(self, c: int, fault: str | None, now: float) -> None:
+        """Plan at ``now`` and check the answer."""
         whole = self.window_whole(now)
         try:
             plan = self.planner.plan(goal=GOAL, now=now)
@@ -279,6 +298,54 @@ class Soak:
             self.cycle(c)
         history = self.planner.history
         assert len(history._scans) <= 60 and len(history._odom) <= 120  # bounded
+
+
+class NavSoak(Soak):
+    """The same inputs through a ``Navigator`` whose commands move the robot: towards the
+    command's next waypoint at the odometry's speed (capped by ``max_speed``), turned at once
+    to a commanded heading; the goal lies far ahead. Checked every cycle: ``step`` raises
+    nothing, its status is one of the navigator's, every number of the command is finite; in a
+    run of whole windows the navigator plans at least every ``every`` new sweeps (unless
+    turning or yielding), and it never gets stuck in the open."""
+
+    def __init__(self, planner: Planner, huge: int, seed: int = 0) -> None:
+        super().__init__(planner, huge, seed)
+        self.robot = self.nav = Navigator(planner)
+        self.pose = np.zeros(3)
+        self.speed = (0.0, 0.0)
+        self.unplanned = 0  # whole cycles since the last plan
+
+    def velocity(self, t: float) -> tuple[float, float]:
+        return self.speed
+
+    def decide(self, c: int, fault: str | None, now: float) -> None:
+        whole = self.window_whole(now)
+        cmd = self.nav.step(self.pose.copy(), now, NAV_GOAL)
+        assert cmd.status in NAV_STATUSES and cmd.status != "stuck", (c, cmd.reason)
+        numbers = [cmd.path, cmd.heading, cmd.max_speed, cmd.next_waypoint, cmd.target]
+        assert all(np.all(np.isfinite(x)) for x in numbers if x is not None)
+        if cmd.plan is not None:
+            check_plan(cmd.plan)
+        waits = cmd.plan is None and cmd.status not in ("turning", "recovering", "yielding")
+        self.unplanned = self.unplanned + 1 if whole and waits and self.scanned else 0
+        assert self.unplanned <= self.nav.every, f"cycle {c}: no plan for {self.unplanned} cycles"
+        self.outcomes[cmd.status] = self.outcomes.get(cmd.status, 0) + 1
+        self.move(cmd)
+
+    def move(self, cmd) -> None:
+        """One lidar period of the robot obeying ``cmd``; sets the next odometry."""
+        x, y, yaw = self.pose
+        new_yaw, step = yaw, 0.0
+        if cmd.heading is not None:
+            new_yaw = cmd.heading
+        elif cmd.next_waypoint is not None:
+            dx, dy = cmd.next_waypoint - self.pose[:2]
+            cap = 0.8 if cmd.max_speed is None else min(cmd.max_speed, 0.8)
+            step = min(cap * LIDAR_PERIOD, math.hypot(dx, dy))
+            new_yaw = math.atan2(dy, dx) if step > 0 else yaw
+        turn = math.remainder(new_yaw - yaw, math.tau)
+        self.pose = np.array([x + step * math.cos(new_yaw), y + step * math.sin(new_yaw), new_yaw])
+        self.speed = (step / LIDAR_PERIOD, float(np.clip(turn / LIDAR_PERIOD, -15.0, 15.0)))
 
 
 def test_soak_short():
@@ -311,17 +378,24 @@ def test_clock_jump_back_restarts_the_history():
     assert plan.status == "ok" and abs(plan.stamp - (34 * LIDAR_PERIOD - 60.0)) < 0.01
 
 
+def test_soak_short_navigator():
+    """The same block through the Navigator (the straight-line generator)."""
+    soak = NavSoak(Planner("straight"), huge=200_000)
+    soak.run(0, BLOCK + 30)
+    assert soak.outcomes["driving"] > BLOCK // 2 and soak.pose[0] > 10.0
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["straight", "mtg-onnx"])
+@pytest.mark.parametrize("name", ["straight", "mtg-onnx", "navigator-mtg-onnx"])
 def test_soak_long(name, record_property):
     """100,000 cycles with the faults of every block; memory flat after the first block (the
     growth and the outcomes are recorded: ``--junitxml``)."""
     cycles = int(os.environ.get("MTGNAV_SOAK_CYCLES", "100000"))
-    if name == "mtg-onnx":
+    if name.endswith("mtg-onnx"):
         planner = Planner.from_pretrained("mtg", backend="onnx")
     else:
         planner = Planner(name)
-    soak = Soak(planner, huge=2_000_000)
+    soak = (NavSoak if name.startswith("navigator") else Soak)(planner, huge=2_000_000)
     soak.run(0, BLOCK)
     before = rss_bytes()
     soak.run(BLOCK, max(cycles, 2 * BLOCK))
