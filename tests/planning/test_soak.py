@@ -304,7 +304,9 @@ class NavSoak(Soak):
     """The same inputs through a ``Navigator`` whose commands move the robot: towards the
     command's next waypoint at the odometry's speed (capped by ``max_speed``), turned at once
     to a commanded heading; the goal lies far ahead. Checked every cycle: ``step`` raises
-    nothing, its status is one of the navigator's, every number of the command is finite; in a
+    nothing, its status is one of the navigator's, every number of the command is finite, it
+    waits without a path while the newest sweep is older than ``max_scan_age`` (the soak
+    found it driving on blind through a 2 s lidar outage); in a
     run of whole windows the navigator plans at least every ``every`` new sweeps (unless
     turning or yielding), and it never gets stuck in the open."""
 
@@ -326,6 +328,8 @@ class NavSoak(Soak):
         assert all(np.all(np.isfinite(x)) for x in numbers if x is not None)
         if cmd.plan is not None:
             check_plan(cmd.plan)
+        if self.scans.stamps and now - self.scans.stamps[-1] > self.hcfg.max_scan_age + MARGIN:
+            assert cmd.status == "waiting" and len(cmd.path) == 0, f"cycle {c}: drives blind"
         waits = cmd.plan is None and cmd.status not in ("turning", "recovering", "yielding")
         self.unplanned = self.unplanned + 1 if whole and waits and self.scanned else 0
         assert self.unplanned <= self.nav.every, f"cycle {c}: no plan for {self.unplanned} cycles"

@@ -36,6 +36,9 @@ short reason. The rules, in the order ``step`` applies them:
   ``escape_distance`` metres of its first clear path; after ``max_recovery_deg`` of such turns:
   "stuck".
 - **Too short a history** (the first second): "waiting".
+- **Stale input** (the planner's history says "stale" at ``stamp``: no sweep for
+  ``max_scan_age``, or no odometry for ``odometry_gap``, as in a lidar outage or a stalled
+  driver): "waiting" with no path, whatever the mode; following resumes with fresh input.
 
 Statuses: driving, turning, waiting, yielding, recovering, reached, stuck (``STATUSES``).
 """
@@ -276,6 +279,8 @@ class Navigator:
             return self._command("reached", f"the goal is within {cfg.goal_radius:g} m")
         if self.stuck:
             return self._command("stuck", self.reason)
+        if self.planner.history.status(now=stamp) == "stale":
+            return self._command("waiting", "stale input (no fresh lidar sweep or odometry)")
         plan = None
         if self.scans > self.scans_seen:
             self.since_plan += self.scans - self.scans_seen
