@@ -204,7 +204,8 @@ def cmd_navigate(args: argparse.Namespace) -> int:
         raise NavigationError("navigate needs --world SEED|MAP and one --planner (or: benchmark)")
     result = navigate_command(
         args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz, args.seed,
-        args.config, args.set,
+        args.config, args.set, route=args.route, origin=args.origin,
+        goal_latlon=args.goal_latlon, gnss=args.gnss,
     )  # fmt: skip
     r = result["run"]
     print(
@@ -224,6 +225,7 @@ def cmd_navigate_benchmark(args: argparse.Namespace) -> int:
     result = benchmark_command(
         args.planner, args.out, args.data, args.worlds, args.pairs, args.quick, args.seed,
         args.workers, args.replan_hz, args.config, args.set, args.gif_planner, not args.no_gif,
+        route=args.route, gnss=args.gnss,
     )  # fmt: skip
     print(markdown_table(result["summary"]))
     print(f"wrote {args.out}/results.json, runs.csv, table.md")
@@ -563,6 +565,23 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=int, default=0, help="scene, pedestrians, noise (and the pair if drawn)"
     )
     nav.add_argument("--out", type=Path, help="output folder (run.json, run.gif, run.mcap)")
+    nav.add_argument(
+        "--route",
+        metavar="FILE|degraded",
+        help="a coarse route to follow: GeoJSON LineString in lon/lat (with --origin) or CSV of "
+        "map-frame x,y (without --start/--goal: drive it from its first point to its last); "
+        "'degraded': the benchmark's degraded walkway route for the pair",
+    )
+    nav.add_argument(
+        "--origin",
+        metavar="LAT,LON[,YAW]",
+        help="the map origin's latitude, longitude [deg] and the map x axis's yaw from east "
+        "[deg, counter-clockwise] (for GeoJSON routes and --goal-latlon)",
+    )
+    nav.add_argument("--goal-latlon", type=_pair, metavar="LAT,LON", help="goal in lat/lon [deg]")
+    nav.add_argument(
+        "--gnss", action="store_true", help="the robot's pose from GNSS fused with odometry"
+    )
     _navigate_options(nav)
     nav.set_defaults(func=cmd_navigate)
     nsub = nav.add_subparsers(dest="navigate_command", metavar="SUBCOMMAND")
@@ -571,13 +590,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="every planner on the same start/goal pairs in held-out worlds",
         description="Start/goal pairs 50-300 m apart (straight line), reachable on traversable "
         "ground, in a dataset's test worlds (--data) or fresh campuses (--worlds); every "
-        "planner drives every pair with the same pedestrians. Writes results.json, runs.csv, "
-        "table.md and, for one planner, the GIF and MCAP of a representative success and "
-        "failure.",
+        "planner drives every pair with the same pedestrians, without and with a degraded "
+        "walkway route (--route), and one row on GNSS (--gnss). Writes results.json, runs.csv, "
+        "table.md (success with Wilson 95% intervals, events per km) and, for one row, the "
+        "GIF and MCAP of a representative success and failure.",
     )
     q.add_argument("--data", type=Path, help="dataset folder: navigate its test worlds")
-    q.add_argument("--worlds", type=int, help="or: this many fresh procedural campuses")
-    q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 20)")
+    q.add_argument(
+        "--worlds", type=int, help="or: this many fresh procedural campuses (default 10)"
+    )
+    q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 50)")
     q.add_argument(
         "--quick", action="store_true", help="a small benchmark: one 80 m campus, 1-degree lidar"
     )
@@ -587,6 +609,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--gif-planner", default=None, help="planner whose success and failure are recorded"
     )
     q.add_argument("--no-gif", action="store_true", help="record no GIF or MCAP")
+    q.add_argument(
+        "--route",
+        choices=["degraded", "none"],
+        default=None,
+        help="'degraded': every planner also with the degraded walkway route (default; "
+        "--quick: none)",
+    )
+    q.add_argument(
+        "--gnss",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="a row of the first planner (with the route) on GNSS fused with odometry "
+        "(default on; --quick: off)",
+    )
     q.add_argument("--out", required=True, type=Path, help="output folder")
     _navigate_options(q)
     q.set_defaults(func=cmd_navigate_benchmark)

@@ -30,7 +30,8 @@ def test_the_quick_benchmark_writes_results_csv_and_table_for_every_planner(quic
     assert [r["planner"] for r in rows] == QUICK_PLANNERS  # one pair, every planner
     assert len({r["seed"] for r in rows}) == 1  # the same pedestrians and noise for all
     table = (quick / "table.md").read_text().splitlines()
-    assert table[0].startswith("| Method | Success |") and len(table) == 2 + len(QUICK_PLANNERS)
+    assert table[0].startswith("| Method | Success [95% CI] |")
+    assert len(table) == 2 + len(QUICK_PLANNERS)
     assert result["config"]["seed"] == 1 and result["worlds"][0]["seed"] > 0  # repeatable
 
 
@@ -48,7 +49,8 @@ def test_the_benchmark_records_a_run_of_one_planner(quick):
 def test_the_benchmark_drives_in_a_datasets_test_worlds(tiny_dataset, tmp_path):
     out = tmp_path / "b"
     args = ["navigate", "benchmark", "--data", str(tiny_dataset), "--pairs", "1", "--planner",
-            "straight", "--no-gif", "--set", "distance=[20, 40]", "--out", str(out)]  # fmt: skip
+            "straight", "--no-gif", "--route", "none", "--no-gnss", "--set", "distance=[20, 40]",
+            "--out", str(out)]  # fmt: skip
     assert main(args) == 0
     result = json.loads((out / "results.json").read_text())
     manifest = json.loads((tiny_dataset / "manifest.json").read_text())
@@ -60,7 +62,19 @@ def test_the_benchmark_drives_in_a_datasets_test_worlds(tiny_dataset, tmp_path):
     "args, message",
     [
         (["navigate", "--world", "3"], "one --planner"),
-        (["navigate", "benchmark", "--out", "x"], "--data DIR"),
+        (["navigate", "benchmark", "--data", "d", "--worlds", "2", "--out", "x"], "not both"),
+        (
+            ["navigate", "benchmark", "--quick", "--planner", "geometric+gps", "--out", "x"],
+            "PLANNER[+route][+gnss]",
+        ),
+        (
+            ["navigate", "--world", "3", "--planner", "straight", "--goal-latlon", "48,11"],
+            "--origin LAT,LON",
+        ),
+        (
+            ["navigate", "--world", "3", "--planner", "straight", "--route", "nope.csv"],
+            "nope.csv: no such file",
+        ),
         (["navigate", "benchmark", "--quick", "--planner", "nonesuch", "--out", "x"], "nonesuch"),
         (["navigate", "benchmark", "--quick", "--planner", "mtg", "--out", "x"], "mtg"),
     ],

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from mtgnav.navigation.metrics import barn_score, per_km, spl, summarize
+from mtgnav.navigation.metrics import barn_score, per_km, spl, summarize, wilson
 
 
 def test_spl_is_the_shortest_over_the_longer_of_shortest_and_driven_on_success():
@@ -60,3 +60,43 @@ def test_summary_of_two_hand_runs():
     assert s["latency_ms_median"] == 3.0
     assert s["outcomes"] == {"reached": 1, "collision": 1}
     assert s["barn"] == pytest.approx((250 / 1.5 / max(200.0, 2 * 250 / 1.5)) / 2)
+
+
+def test_wilson_interval_of_36_in_50_and_of_the_extremes():
+    lo, hi = wilson(36, 50)
+    assert (round(lo, 2), round(hi, 2)) == (0.58, 0.83)
+    lo, hi = wilson(0, 20)
+    assert lo == 0.0 and hi == pytest.approx(0.161, abs=1e-3)  # never a zero-width interval
+    lo, hi = wilson(20, 20)
+    assert hi == 1.0 and lo == pytest.approx(0.839, abs=1e-3)
+    assert wilson(0, 0) == (0.0, 1.0)
+
+
+def test_events_per_km_count_the_runs_ended_so_and_the_recoveries():
+    rows = [
+        row("stuck", 400.0, 300.0, 100.0) | {"recoveries": 3},
+        row("timeout", 300.0, 300.0, 600.0) | {"recoveries": 1},
+        row("off_route", 200.0, 300.0, 80.0) | {"recoveries": 0},
+        row("reached", 100.0, 100.0, 80.0) | {"recoveries": 0},
+    ]
+    s = summarize(rows, [])
+    assert s["events_per_km"] == pytest.approx(
+        {
+            "stuck_per_km": 1.0,
+            "timeout_per_km": 1.0,
+            "off_route_per_km": 1.0,
+            "recoveries_per_km": 4.0,
+        }  # fmt: skip
+    )
+    assert s["successes"] == 1 and s["success_ci95"] == pytest.approx(list(wilson(1, 4)))
+
+
+def test_revisited_share_is_weighted_by_distance_and_route_fallbacks_are_counted():
+    rows = [
+        row("reached", 300.0, 250.0, 200.0) | {"revisited_share": 0.2, "route_fallback": True},
+        row("reached", 100.0, 90.0, 80.0) | {"revisited_share": 0.0, "route_fallback": False},
+    ]
+    s = summarize(rows, [])
+    assert s["revisited_share"] == pytest.approx(60.0 / 400.0)
+    assert s["route_fallbacks"] == 1
+    assert "route_fallbacks" not in summarize([row("reached", 1.0, 1.0, 1.0)], [])

@@ -31,9 +31,11 @@ from tqdm import tqdm
 import mtgnav
 from mtgnav._io import atomic_write_json, atomic_write_text, writable_dir
 from mtgnav.config import ConfigError, to_dict
+from mtgnav.navigation.gnss import GnssConfig, GnssLocalisation
 from mtgnav.navigation.loop import NT_CLASSES, NavConfig, NavRun, navigate
 from mtgnav.navigation.metrics import barn_score, spl, summarize
 from mtgnav.navigation.privileged import GroundTruthOracle, StraightToGoal
+from mtgnav.navigation.routes import DegradeConfig, WalkwayGraph, degraded_route, walkway_graph
 from mtgnav.navigation.world import (
     NavigationError,
     NavWorld,
@@ -43,15 +45,17 @@ from mtgnav.navigation.world import (
     sample_pairs,
 )
 from mtgnav.planning import Planner, PlannerConfig, SafetyConfig
+from mtgnav.planning.route import Route
 from mtgnav.spec import SensorSpec
 from mtgnav.world.grid import SemanticMap
 from mtgnav.world.procedural import CampusConfig
 
 log = logging.getLogger(__name__)
 
-DEFAULT_PLANNERS = ["mtg", "mtg1", "dlow", "cvae", "geometric", "library", "straight", "random"]
-DEFAULT_PLANNERS += ["oracle"]
+DEFAULT_PLANNERS = ["mtg", "mtg1", "geometric", "library", "oracle"]
+OTHER_PLANNERS = ["dlow", "cvae", "straight", "random"]  # selectable with --planner
 QUICK_PLANNERS = ["geometric", "library", "straight", "oracle"]
+ROW_OPTIONS = ("route", "gnss")  # a row "mtg+route+gnss": MTG with the degraded route and GNSS
 LABELS = {
     "mtg": "MTG",
     "mtg1": "MTG^1 (no attention)",
@@ -65,13 +69,48 @@ LABELS = {
 }
 
 
+def parse_row(name: str) -> tuple[str, frozenset[str]]:
+    """A benchmark row's planner and options: ``"mtg+route+gnss"`` -> ("mtg", {route, gnss})."""
+    planner, *options = name.split("+")
+    bad = [o for o in options if o not in ROW_OPTIONS]
+    if not planner or bad or len(set(options)) != len(options):
+        raise NavigationError(
+            f"--planner {name!r}: a row is PLANNER[+route][+gnss] (options {list(ROW_OPTIONS)})"
+        )
+    return planner, frozenset(options)
+
+
+def row_label(name: str) -> str:
+    """The table's label of a row: the planner's label and its options."""
+    planner, options = parse_row(name)
+    return " + ".join([LABELS.get(planner, planner), *(o for o in ROW_OPTIONS if o in options)])
+
+
+def benchmark_rows(planners: list[str], route: bool, gnss: bool) -> list[str]:
+    """The rows of a benchmark: every planner as given, with ``route`` each also with the
+    degraded route, with ``gnss`` the first planner (with the route if ``route``) on GNSS."""
+    rows = list(planners)
+    if route:
+        rows += [f"{p}+route" for p in planners if "route" not in parse_row(p)[1]]
+    if gnss and planners:
+        base = parse_row(planners[0])[0]
+        rows.append(f"{base}+route+gnss" if route else f"{base}+gnss")
+    out: list[str] = []
+    for r in rows:
+        if r not in out:
+            out.append(r)
+    return out
+
+
 @dataclass
 class BenchmarkConfig:
     """What the benchmark drives (lengths [m]); the worlds' settings are ``settings``."""
 
     settings: WorldSettings = field(default_factory=WorldSettings)
     nav: NavConfig = field(default_factory=NavConfig)
-    pairs: int = 20  # in all, spread evenly over the worlds
+    degrade: DegradeConfig = field(default_factory=DegradeConfig)  # the rows with a route
+    gnss: GnssConfig = field(default_factory=GnssConfig)  # the rows on GNSS
+    pairs: int = 50  # in all, spread evenly over the worlds
     distance: tuple[float, float] = (50.0, 300.0)  # straight-line start-goal distance
     seed: int = 1
 
@@ -184,26 +223,62 @@ def run_row(planner: str, pair: Pair, index: int, run: NavRun, max_speed: float)
     return row
 
 
-_WORLDS: dict[tuple[str, int], NavWorld] = {}  # per worker process: the last world built
+_WORLDS: dict[tuple[str, int], tuple[NavWorld, list[WalkwayGraph]]] = {}  # per worker process:
+# the last world built and its walkway graph (made on first use)
 
 
 def _world(source: WorldSource, settings: WorldSettings) -> NavWorld:
     key = (source.name, source.seed)
     if key not in _WORLDS:
         _WORLDS.clear()
-        _WORLDS[key] = NavWorld.build(source.load(settings), settings, source.seed)
-    return _WORLDS[key]
+        _WORLDS[key] = (NavWorld.build(source.load(settings), settings, source.seed), [])
+    return _WORLDS[key][0]
+
+
+def _graph(source: WorldSource, settings: WorldSettings) -> WalkwayGraph:
+    world = _world(source, settings)
+    graphs = _WORLDS[(source.name, source.seed)][1]
+    if not graphs:
+        graphs.append(walkway_graph(world))
+    return graphs[0]
+
+
+def pair_route(graph: WalkwayGraph, pair: Pair, cfg: DegradeConfig) -> tuple[Route, bool]:
+    """The degraded route of ``pair`` (seeded by its seed) and whether it is the straight-line
+    fallback."""
+    plan = degraded_route(graph, np.asarray(pair.start[:2]), np.asarray(pair.goal), pair.seed, cfg)
+    return Route(plan.points, where=f"pair {pair.world} route"), plan.fallback
+
+
+def drive_row(
+    name: str, source: WorldSource, cfg: BenchmarkConfig, pair: Pair, *, record: bool = False
+) -> tuple[NavRun, bool | None]:
+    """One run of row ``name`` (a planner with options) on ``pair``: the run and, for a row
+    with the route, whether the route was the straight-line fallback."""
+    planner, options = parse_row(name)
+    world = _world(source, cfg.settings)
+    route, fallback = None, None
+    if "route" in options:
+        route, fallback = pair_route(_graph(source, cfg.settings), pair, cfg.degrade)
+    extras: dict[str, Any] = {}
+    if route is not None:
+        extras["route"] = route
+    if "gnss" in options:
+        extras["localisation"] = GnssLocalisation(cfg.gnss)
+    run = navigate(world, make_planner(planner, world), pair.start, pair.goal, cfg.nav, pair.seed,
+                   shortest=pair.shortest, record=record, **extras)  # fmt: skip
+    return run, fallback
 
 
 def _run_pair(job) -> list[tuple[dict[str, Any], list[float]]]:
-    """All planners on one pair: (row, latencies) per planner."""
-    source, settings, nav, pair, index, planners = job
-    world = _world(source, settings)
+    """All rows on one pair: (row, latencies) per row."""
+    source, cfg, pair, index, rows = job
     out = []
-    for name in planners:
-        run = navigate(world, make_planner(name, world), pair.start, pair.goal, nav, pair.seed,
-                       shortest=pair.shortest)  # fmt: skip
-        row = run_row(name, pair, index, run, nav.motion.max_speed)
+    for name in rows:
+        run, fallback = drive_row(name, source, cfg, pair)
+        row = run_row(name, pair, index, run, cfg.nav.motion.max_speed)
+        if fallback is not None:
+            row["route_fallback"] = fallback
         out.append((row, [p.latency_ms for p in run.plans]))
     return out
 
@@ -238,16 +313,17 @@ def run_benchmark(
     workers: int = 1,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Drive every planner over the pairs; write results.json, runs.csv and table.md into
-    ``out``; return the results. Planner names are checked (loaded once) before any driving."""
+    """Drive every row (``planners``: planner names with options, ``parse_row``) over the pairs;
+    write results.json, runs.csv and table.md into ``out``; return the results. Planner names
+    are checked (loaded once) before any driving."""
     out = writable_dir(out)
     if len(set(planners)) != len(planners):
         raise NavigationError(f"--planner lists a planner twice: {planners}")
     probe = _world(sources[0], cfg.settings)
-    for name in planners:
+    for name in dict.fromkeys(parse_row(n)[0] for n in planners):
         make_planner(name, probe)  # fails fast on a bad name or a checkpoint for another lidar
     pairs = draw_pairs(sources, cfg)
-    jobs = [(s, cfg.settings, cfg.nav, p, i, planners) for i, (s, p) in enumerate(pairs)]
+    jobs = [(s, cfg, p, i, planners) for i, (s, p) in enumerate(pairs)]
     results: list[list[tuple[dict[str, Any], list[float]]]] = [[] for _ in jobs]
     bar = tqdm(total=len(jobs) * len(planners), desc="runs", unit="run", disable=not progress)
     if workers <= 1:
@@ -262,6 +338,9 @@ def run_benchmark(
                 bar.update(len(planners))
     bar.close()
     rows = [row for res in results for row, _ in res]
+    if any("route_fallback" in r for r in rows):  # one CSV header: rows without a route get ""
+        for r in rows:
+            r.setdefault("route_fallback", "")
     summary = {}
     for name in planners:
         mine = [(row, lat) for res in results for row, lat in res if row["planner"] == name]
@@ -319,19 +398,34 @@ def _fmt(x: float, digits: int = 2) -> str:
     return "N/A" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
 
 
+def success_cell(s: dict[str, Any]) -> str:
+    """``0.72 [0.58, 0.83] (36/50)``: the success rate, its Wilson 95% interval, the counts."""
+    lo, hi = s["success_ci95"]
+    return f"{s['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] ({s['successes']}/{s['runs']})"
+
+
 def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
-    """The per-planner summary as a Markdown table."""
+    """The per-row summary as a Markdown table (events per km: stuck / recoveries / timeouts /
+    off the walkways; the revisited share and standing contacts where the runs report them)."""
     head = (
-        "| Method | Success | Collisions /km | NT /km | road / grass / curb /km | SPL "
+        "| Method | Success [95% CI] | Collisions /km | Events /km: stuck / recov. / timeout / "
+        "off-route | Revisited | Standing contacts /km | NT /km | road / grass / curb /km | SPL "
         "| Path / shortest | Time to goal [s] | Replans /run | Plan latency [ms] | BARN |"
     )
-    lines = [head, "|" + "---|" * 11]
+    lines = [head, "|" + "---|" * 14]
     for name, s in summary.items():
-        by = s["nt_per_km_by_class"]
+        by, ev = s["nt_per_km_by_class"], s["events_per_km"]
+        events = " / ".join(
+            _fmt(ev.get(f"{k}_per_km", math.nan), 1)
+            for k in ("stuck", "recoveries", "timeout", "off_route")
+        )
+        revisited = s.get("revisited_share", math.nan)
         lines.append(
-            f"| {LABELS.get(name, name)} | {s['success_rate']:.2f} "
-            f"({round(s['success_rate'] * s['runs'])}/{s['runs']}) "
-            f"| {_fmt(s['collisions_per_km'], 1)} | {_fmt(s['nt_per_km'], 0)} "
+            f"| {row_label(name)} | {success_cell(s)} "
+            f"| {_fmt(s['collisions_per_km'], 1)} | {events} "
+            f"| {'N/A' if math.isnan(revisited) else f'{100 * revisited:.0f}%'} "
+            f"| {_fmt(s.get('standing_contacts_per_km', math.nan), 1)} "
+            f"| {_fmt(s['nt_per_km'], 0)} "
             f"| {_fmt(by['road'], 0)} / {_fmt(by['grass'], 0)} / {_fmt(by['curb'], 0)} "
             f"| {_fmt(s['spl'])} | {_fmt(s['path_ratio'])} | {_fmt(s['time_to_goal_s'], 0)} "
             f"| {_fmt(s['replans_per_run'], 0)} "
@@ -348,5 +442,5 @@ def outcome_table(summary: dict[str, dict[str, Any]]) -> str:
     lines = ["| Method | " + " | ".join(OUTCOMES) + " |", "|" + "---|" * (len(OUTCOMES) + 1)]
     for name, s in summary.items():
         counts = " | ".join(str(s["outcomes"].get(o, 0)) for o in OUTCOMES)
-        lines.append(f"| {LABELS.get(name, name)} | {counts} |")
+        lines.append(f"| {row_label(name)} | {counts} |")
     return "\n".join(lines)

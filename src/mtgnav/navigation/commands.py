@@ -19,19 +19,27 @@ import numpy as np
 from mtgnav._io import atomic_write_json, writable_dir
 from mtgnav.config import apply_overrides, from_dict, load_yaml, to_dict
 from mtgnav.navigation.benchmark import (
+    DEFAULT_PLANNERS,
     QUICK_PLANNERS,
     BenchmarkConfig,
     WorldSource,
     _finite,
+    benchmark_rows,
     dataset_worlds,
+    drive_row,
     make_planner,
+    pair_route,
+    parse_row,
     procedural_worlds,
     run_benchmark,
     run_row,
 )
+from mtgnav.navigation.benchmark import _world as bench_world
 from mtgnav.navigation.foxglove import write_mcap
+from mtgnav.navigation.gnss import GnssLocalisation
 from mtgnav.navigation.loop import NavConfig, NavRun, navigate
 from mtgnav.navigation.render import render_gif
+from mtgnav.navigation.routes import DegradeConfig, walkway_graph
 from mtgnav.navigation.world import (
     NavigationError,
     NavWorld,
@@ -40,6 +48,7 @@ from mtgnav.navigation.world import (
     load_world_map,
     sample_pairs,
 )
+from mtgnav.planning.route import GeoOrigin, Route
 
 log = logging.getLogger(__name__)
 
@@ -61,10 +70,35 @@ def navigate_command(
     sets: list[str] | None = None,
     progress: bool = True,
     settings: WorldSettings | None = None,
+    route: str | os.PathLike | None = None,
+    origin: str | None = None,
+    goal_latlon: tuple[float, float] | None = None,
+    gnss: bool = False,
 ) -> dict[str, Any]:
     """One run in a world raised with ``settings`` (default ``WorldSettings()``); without
     ``start`` and ``goal`` a reachable pair 50-150 m apart is drawn from ``seed`` (which also
-    seeds the scene, the pedestrians and the noise). Returns what ``run.json`` holds."""
+    seeds the scene, the pedestrians and the noise). Returns what ``run.json`` holds.
+
+    ``route``: a route file (GeoJSON in lon/lat with ``origin`` "LAT,LON[,YAW_DEG"], or a CSV
+    of map-frame x,y; without a start and goal the run drives from its first point, facing the
+    second, to its last) or ``"degraded"`` (the benchmark's degraded walkway route for the
+    pair, seeded by its seed). ``goal_latlon`` gives the goal in lat/lon (needs ``origin``);
+    ``gnss``: the robot knows its pose from GNSS fused with odometry, not exactly.
+    """
+    geo = GeoOrigin.parse(origin) if origin is not None else None
+    if goal_latlon is not None:
+        if goal is not None:
+            raise NavigationError("give the goal once: --goal X,Y or --goal-latlon LAT,LON")
+        if geo is None:
+            raise NavigationError("--goal-latlon needs the map's origin: --origin LAT,LON")
+        goal = tuple(float(v) for v in geo.to_map(*goal_latlon, where="--goal-latlon"))
+    route_file = None
+    if route is not None and str(route) != "degraded":
+        route_file = Route.load(route, geo)
+        if start is None and goal is None:
+            p0, p1 = route_file.points[0], route_file.points[1]
+            start = (float(p0[0]), float(p0[1]), math.atan2(p1[1] - p0[1], p1[0] - p0[0]))
+            goal = (float(route_file.points[-1, 0]), float(route_file.points[-1, 1]))
     if (start is None) != (goal is None):
         raise NavigationError("give both --start and --goal, or neither (a pair is then drawn)")
     cfg = _config(NavConfig, config, sets)
@@ -78,9 +112,17 @@ def navigate_command(
     else:
         shortest = nav_world.shortest_length(np.asarray(start[:2]), np.asarray(goal))
         pair = Pair(nav_world.map.name, tuple(start), tuple(goal), round(shortest, 3), seed)
+    fallback = None
+    if route is not None and route_file is None:
+        route_file, fallback = pair_route(walkway_graph(nav_world), pair, DegradeConfig())
+    extras: dict[str, Any] = {}
+    if route_file is not None:
+        extras["route"] = route_file
+    if gnss:
+        extras["localisation"] = GnssLocalisation()
     run = navigate(nav_world, make_planner(planner, nav_world), pair.start, pair.goal, cfg,
                    pair.seed, shortest=pair.shortest, record=out_dir is not None,
-                   progress=progress)  # fmt: skip
+                   progress=progress, **extras)  # fmt: skip
     result = {
         "world": world,
         "planner": planner,
@@ -90,9 +132,17 @@ def navigate_command(
         "run": run_row(planner, pair, 0, run, cfg.motion.max_speed),
         "plan_statuses": _statuses(run),
         "config": to_dict(cfg),
+        "gnss": gnss,
     }
+    if route_file is not None:
+        result["route"] = {"source": str(route), "points": route_file.points.round(3).tolist(),
+                           "straight_line_fallback": fallback}  # fmt: skip
     if out_dir is not None:
         atomic_write_json(out_dir / "run.json", _finite(result))
+        if route_file is not None:
+            route_file.to_csv(out_dir / "route.csv")
+            if geo is not None:
+                route_file.to_geojson(out_dir / "route.geojson", geo)
         render_gif(run, nav_world, pair.goal, out_dir / "run.gif", title=planner)
         write_mcap(run, nav_world, pair.goal, out_dir / "run.mcap")
     return result
@@ -103,6 +153,9 @@ def _statuses(run: NavRun) -> dict[str, int]:
     for p in run.plans:
         counts[p.status] = counts.get(p.status, 0) + 1
     return counts
+
+
+DEFAULT_WORLDS = 10  # fresh campuses of the default benchmark
 
 
 def benchmark_command(
@@ -120,12 +173,22 @@ def benchmark_command(
     gif_planner: str | None = None,
     gifs: bool = True,
     progress: bool = True,
+    route: str | None = None,
+    gnss: bool | None = None,
 ) -> dict[str, Any]:
-    """The benchmark of ``navigation.benchmark`` with the CLI's choices; see the module doc."""
-    if (data is None) == (worlds is None) and not quick:
-        raise NavigationError("give one of --data DIR (its test worlds) or --worlds N")
+    """The benchmark of ``navigation.benchmark`` with the CLI's choices; see the module doc.
+
+    Without ``data`` or ``worlds``: ``DEFAULT_WORLDS`` fresh campuses. ``route``: "degraded"
+    (every planner also with the degraded route; the default) or "none" (the default of
+    ``quick``); ``gnss``: a row of the first planner (with the route) on GNSS (default: on,
+    off with ``quick``). Planners may carry the options themselves ("mtg+route+gnss").
+    """
+    if data is not None and worlds is not None:
+        raise NavigationError("give one of --data DIR (its test worlds) or --worlds N, not both")
     if data is not None and quick:
         raise NavigationError("--quick drives in its own small world; leave out --data")
+    if route not in (None, "degraded", "none"):
+        raise NavigationError(f"--route {route!r}: the benchmark's routes are 'degraded' or 'none'")
     base = BenchmarkConfig.quick() if quick else BenchmarkConfig()
     sources: list[WorldSource]
     if data is not None:
@@ -141,18 +204,19 @@ def benchmark_command(
         changes["nav"] = to_dict(cfg.nav) | {"replan_hz": replan_hz}
     cfg = from_dict(BenchmarkConfig, to_dict(cfg) | changes, where="navigate benchmark")
     if data is None:
-        sources = procedural_worlds(1 if quick and worlds is None else worlds, cfg.seed)
-    planners = planners or (QUICK_PLANNERS if quick else None)
-    if not planners:
-        from mtgnav.navigation.benchmark import DEFAULT_PLANNERS
-
-        planners = DEFAULT_PLANNERS
+        n = worlds if worlds is not None else (1 if quick else DEFAULT_WORLDS)
+        sources = procedural_worlds(n, cfg.seed)
+    planners = planners or (QUICK_PLANNERS if quick else DEFAULT_PLANNERS)
+    for name in planners:
+        parse_row(name)
+    with_route = (route or ("none" if quick else "degraded")) == "degraded"
+    rows = benchmark_rows(planners, with_route, (not quick) if gnss is None else gnss)
     out = writable_dir(out)
-    result = run_benchmark(planners, sources, cfg, out, workers=workers, progress=progress)
+    result = run_benchmark(rows, sources, cfg, out, workers=workers, progress=progress)
     if gifs:
-        who = gif_planner or ("mtg" if "mtg" in planners else planners[0])
-        if who not in planners:
-            raise NavigationError(f"--gif-planner {who!r} is not among the planners {planners}")
+        who = gif_planner or ("mtg" if "mtg" in rows else rows[0])
+        if who not in rows:
+            raise NavigationError(f"--gif-planner {who!r} is not among the rows {rows}")
         result["recordings"] = record_examples(result, who, sources, cfg, out)
         atomic_write_json(out / "results.json", _finite(result))
     return result
@@ -188,9 +252,9 @@ def record_examples(
     for kind, row in pick_examples(rows).items():
         p = result["pairs"][row["pair"]]
         source = by_name[p["world"]]
-        world = NavWorld.build(source.load(cfg.settings), cfg.settings, source.seed)
-        run = navigate(world, make_planner(planner, world), tuple(p["start"]), tuple(p["goal"]),
-                       cfg.nav, p["seed"], shortest=p["shortest_m"], record=True)  # fmt: skip
+        pair = Pair(p["world"], tuple(p["start"]), tuple(p["goal"]), p["shortest_m"], p["seed"])
+        run, _ = drive_row(planner, source, cfg, pair, record=True)
+        world = bench_world(source, cfg.settings)
         if run.outcome != row["outcome"] or not math.isclose(
             run.distance, row["distance_m"], abs_tol=0.01
         ):

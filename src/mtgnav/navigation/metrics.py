@@ -1,6 +1,11 @@
 """Closed-loop metrics: per run (SPL, the BARN score) and per planner over a benchmark.
 
-- **Success rate**: share of runs that reach the goal.
+- **Success rate**: share of runs that reach the goal, with its Wilson score 95% interval
+  (Wilson 1927: well behaved for small samples and rates near 0 or 1, unlike the normal
+  approximation).
+- **Events per km** (how field trials report failures, e.g. the MTG authors' real-robot run:
+  about 72 per km; NoMaD about 60): runs ended stuck, by the time limit and off the walkways,
+  and recoveries begun (every path blocked: turning in place to find a way), each per km driven.
 - **Collisions per km**: runs ended by a solid obstacle or a pedestrian, per km driven (all
   runs of the planner pooled; a collision ends a run, so this counts first contacts).
 - **Non-traversable distance per km**: metres driven on ground the profile may not cross per km
@@ -24,6 +29,19 @@ from typing import Any
 import numpy as np
 
 COLLISION_OUTCOMES = ("collision", "pedestrian")
+EVENT_OUTCOMES = {"stuck": "stuck", "timeout": "timeout", "off_route": "off_route"}
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval (low, high) of a success rate ``successes / n`` (z = 1.96:
+    95%); (0, 1) for no runs."""
+    if n <= 0:
+        return 0.0, 1.0
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def spl(success: bool, shortest: float, driven: float) -> float:
@@ -52,7 +70,9 @@ def summarize(rows: Sequence[dict[str, Any]], latencies: Sequence[float]) -> dic
     """Per-planner metrics (module docstring) of its run rows and all its planning latencies.
 
     A row holds: outcome, success, distance_m, shortest_m, time_s, nt_m, nt_<class>_m for the
-    classes, spl, barn, n_plans.
+    classes, spl, barn, n_plans; optionally recoveries (count), revisited_share (share of the
+    run's driving over ground already covered), standing_contacts (count) and route_fallback
+    (the route was the straight line), summarised when present.
     """
     n = len(rows)
     if n == 0:
@@ -64,9 +84,24 @@ def summarize(rows: Sequence[dict[str, Any]], latencies: Sequence[float]) -> dic
         outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
     classes = sorted(k[3:-2] for k in rows[0] if k.startswith("nt_") and k != "nt_m")
     lat = np.asarray(latencies, dtype=np.float64)
+    events = {f"{k}_per_km": per_km(outcomes.get(o, 0), km) for k, o in EVENT_OUTCOMES.items()}
+    extra: dict[str, Any] = {}
+    if "recoveries" in rows[0]:
+        events["recoveries_per_km"] = per_km(sum(r["recoveries"] for r in rows), km)
+    if "standing_contacts" in rows[0]:
+        extra["standing_contacts_per_km"] = per_km(sum(r["standing_contacts"] for r in rows), km)
+    if "revisited_share" in rows[0]:  # distance-weighted over the planner's runs
+        revisited = sum(r["revisited_share"] * r["distance_m"] for r in rows)
+        extra["revisited_share"] = revisited / km if km > 0 else math.nan
+    if any(r.get("route_fallback") not in (None, "") for r in rows):
+        extra["route_fallbacks"] = sum(r["route_fallback"] is True for r in rows)
     return {
         "runs": n,
+        "successes": len(won),
         "success_rate": len(won) / n,
+        "success_ci95": list(wilson(len(won), n)),
+        "events_per_km": events,
+        **extra,
         "collisions_per_km": per_km(sum(outcomes.get(o, 0) for o in COLLISION_OUTCOMES), km),
         "nt_per_km": per_km(sum(r["nt_m"] for r in rows), km),
         "nt_per_km_by_class": {c: per_km(sum(r[f"nt_{c}_m"] for r in rows), km) for c in classes},

@@ -1,0 +1,43 @@
+"""The benchmark's rows (planners with a route and GNSS) and its table."""
+
+import pytest
+
+from mtgnav.navigation.benchmark import (
+    DEFAULT_PLANNERS,
+    benchmark_rows,
+    markdown_table,
+    parse_row,
+    row_label,
+)
+from mtgnav.navigation.metrics import summarize
+from mtgnav.navigation.world import NavigationError
+
+
+def test_the_default_rows_are_every_planner_without_and_with_the_route_and_mtg_on_gnss():
+    rows = benchmark_rows(DEFAULT_PLANNERS, route=True, gnss=True)
+    assert DEFAULT_PLANNERS == ["mtg", "mtg1", "geometric", "library", "oracle"]
+    assert rows == [*DEFAULT_PLANNERS, *(f"{p}+route" for p in DEFAULT_PLANNERS),
+                    "mtg+route+gnss"]  # fmt: skip
+    assert benchmark_rows(["geometric"], route=False, gnss=True) == ["geometric", "geometric+gnss"]
+    assert benchmark_rows(["mtg", "mtg+route"], route=True, gnss=False) == ["mtg", "mtg+route"]
+
+
+def test_a_row_name_is_a_planner_and_its_options():
+    assert parse_row("mtg+route+gnss") == ("mtg", frozenset({"route", "gnss"}))
+    assert parse_row("runs/ckpt") == ("runs/ckpt", frozenset())
+    assert row_label("mtg+gnss+route") == "MTG + route + gnss"
+    for bad in ("mtg+gps", "mtg+route+route", "+route"):
+        with pytest.raises(NavigationError, match="PLANNER"):
+            parse_row(bad)
+
+
+def test_the_table_shows_success_with_its_wilson_interval_and_counts():
+    rows = [{"outcome": "reached" if i < 36 else "stuck", "success": i < 36, "distance_m": 100.0,
+             "shortest_m": 90.0, "time_s": 80.0, "nt_m": 0.0, "nt_road_m": 0.0,
+             "nt_grass_m": 0.0, "nt_curb_m": 0.0, "spl": 0.9, "barn": 0.2, "n_plans": 50}
+            for i in range(50)]  # fmt: skip
+    table = markdown_table({"mtg+route": summarize(rows, [])}).splitlines()
+    assert table[2].startswith(
+        "| MTG + route | 0.72 [0.58, 0.83] (36/50) | 0.0 | 2.8 / N/A / 0.0 / 0.0 "
+    )
+    assert len(table[0].split("|")) == len(table[2].split("|"))
