@@ -91,12 +91,12 @@ def test_events_per_km_count_the_runs_ended_so_and_the_recoveries():
     assert s["successes"] == 1 and s["success_ci95"] == pytest.approx(list(wilson(1, 4)))
 
 
-def test_revisited_share_is_weighted_by_distance_and_route_fallbacks_are_counted():
+def test_standing_contacts_per_km_and_route_fallbacks_are_counted():
     rows = [
-        row("reached", 300.0, 250.0, 200.0) | {"revisited_share": 0.2, "route_fallback": True},
-        row("reached", 100.0, 90.0, 80.0) | {"revisited_share": 0.0, "route_fallback": False},
+        row("reached", 300.0, 250.0, 200.0) | {"contacts_standing": 2, "route_fallback": True},
+        row("reached", 100.0, 90.0, 80.0) | {"contacts_standing": 0, "route_fallback": False},
     ]
     s = summarize(rows, [])
-    assert s["revisited_share"] == pytest.approx(60.0 / 400.0)
+    assert s["contacts_standing_per_km"] == pytest.approx(2 / 0.4)
     assert s["route_fallbacks"] == 1
     assert "route_fallbacks" not in summarize([row("reached", 1.0, 1.0, 1.0)], [])

@@ -6,8 +6,10 @@ shards) or fresh procedural campuses (``--worlds N``: world i is seeded
 dataset's worlds, seed 0). Pairs are drawn per world (``world.sample_pairs``) from the
 benchmark seed; each pair carries the seed of its run (pedestrians, sensor and motion noise),
 the same for every planner. Each pair runs all planners in one worker process, each planner
-from a fresh generator (its own random stream restarts), so results do not depend on the
-number of workers or their order.
+reset to a fresh state (its own random stream restarts), so results do not depend on the
+number of workers or their order. Learned planners run with one torch and one numba thread
+(``pin_threads``) in-process and in workers alike; a worker loads each learned generator once
+and ``Planner.reset`` restarts it for every run.
 
 Writes ``results.json`` (config, seeds, pairs, per-planner summary, every run),
 ``runs.csv`` (one row per run) and ``table.md``.
@@ -45,6 +47,7 @@ from mtgnav.navigation.world import (
     sample_pairs,
 )
 from mtgnav.planning import Planner, PlannerConfig, SafetyConfig
+from mtgnav.planning.navigator import Navigator
 from mtgnav.planning.route import Route
 from mtgnav.spec import SensorSpec
 from mtgnav.world.grid import SemanticMap
@@ -190,9 +193,27 @@ def make_planner(name: str, world: NavWorld) -> Planner:
     elif name == "straight":
         gen = StraightToGoal(task)
     else:
-        gen = Planner(name, sensor=sensor, task=task).generator
+        key = (name, repr(sensor), repr(task))
+        if key not in _GENERATORS:  # loaded once per process, reset per run
+            _GENERATORS.clear()
+            _GENERATORS[key] = Planner(name, sensor=sensor, task=task).generator
+        gen = _GENERATORS[key]
+        if hasattr(gen, "threads"):
+            gen.threads = 1  # pinned, whatever the number of workers
     config = PlannerConfig(safety=SafetyConfig(ignore_within=task.robot_radius))
     return Planner(gen, sensor=sensor, task=task, config=config)
+
+
+_GENERATORS: dict[tuple[str, str, str], Any] = {}  # per process: the last learned generator
+
+
+def pin_threads() -> None:
+    """One torch and one numba thread: a run's result does not depend on the thread count."""
+    import numba
+    import torch
+
+    numba.set_num_threads(1)
+    torch.set_num_threads(1)
 
 
 def run_row(planner: str, pair: Pair, index: int, run: NavRun, max_speed: float) -> dict[str, Any]:
@@ -210,6 +231,8 @@ def run_row(planner: str, pair: Pair, index: int, run: NavRun, max_speed: float)
         "straight_m": round(pair.straight, 3),
         "final_distance_m": round(run.final_distance, 3),
         "nt_m": round(sum(run.nt_distance.values()), 3),
+        "revisited_share": round(run.revisited_share, 4),
+        "contacts_standing": run.contacts_standing,
     }
     for c in NT_CLASSES:
         row[f"nt_{c}_m"] = round(run.nt_distance[c], 3)
@@ -218,6 +241,10 @@ def run_row(planner: str, pair: Pair, index: int, run: NavRun, max_speed: float)
         "spl": round(spl(run.success, pair.shortest, run.distance), 4),
         "barn": round(barn_score(run.success, pair.shortest / max_speed, run.time), 4),
         "n_plans": len(run.plans),
+        "recoveries": sum(  # recoveries begun: plans after which the navigator recovers
+            p.command == "recovering" and (i == 0 or run.plans[i - 1].command != "recovering")
+            for i, p in enumerate(run.plans)
+        ),
         "latency_ms_median": round(float(np.median(lat)), 3) if lat else math.nan,
     }
     return row
@@ -260,14 +287,26 @@ def drive_row(
     route, fallback = None, None
     if "route" in options:
         route, fallback = pair_route(_graph(source, cfg.settings), pair, cfg.degrade)
-    extras: dict[str, Any] = {}
-    if route is not None:
-        extras["route"] = route
-    if "gnss" in options:
-        extras["localisation"] = GnssLocalisation(cfg.gnss)
-    run = navigate(world, make_planner(planner, world), pair.start, pair.goal, cfg.nav, pair.seed,
-                   shortest=pair.shortest, record=record, **extras)  # fmt: skip
+    localisation = GnssLocalisation(cfg.gnss) if "gnss" in options else None
+    run = navigate(world, _navigator(name, source, world, cfg.nav), pair.start, pair.goal,
+                   cfg.nav, pair.seed, shortest=pair.shortest, record=record, route=route,
+                   localisation=localisation)  # fmt: skip
     return run, fallback
+
+
+_NAVIGATORS: dict[tuple[str, str, int, str], Navigator] = {}  # per process, in one world
+
+
+def _navigator(name: str, source: WorldSource, world: NavWorld, nav: NavConfig) -> Navigator:
+    """The process's navigator of row ``name`` (a planner with options: one navigator per row,
+    so that a row without a route never keeps another's) in ``world`` (``navigate`` resets
+    it)."""
+    key = (name, source.name, source.seed, repr(nav.navigator))
+    if key not in _NAVIGATORS:
+        if any(k[1:3] != key[1:3] for k in _NAVIGATORS):
+            _NAVIGATORS.clear()
+        _NAVIGATORS[key] = Navigator(make_planner(parse_row(name)[0], world), nav.navigator)
+    return _NAVIGATORS[key]
 
 
 def _run_pair(job) -> list[tuple[dict[str, Any], list[float]]]:
@@ -281,14 +320,6 @@ def _run_pair(job) -> list[tuple[dict[str, Any], list[float]]]:
             row["route_fallback"] = fallback
         out.append((row, [p.latency_ms for p in run.plans]))
     return out
-
-
-def _worker_init() -> None:
-    import numba
-    import torch
-
-    numba.set_num_threads(1)
-    torch.set_num_threads(1)
 
 
 def draw_pairs(sources: list[WorldSource], cfg: BenchmarkConfig) -> list[tuple[WorldSource, Pair]]:
@@ -327,12 +358,13 @@ def run_benchmark(
     results: list[list[tuple[dict[str, Any], list[float]]]] = [[] for _ in jobs]
     bar = tqdm(total=len(jobs) * len(planners), desc="runs", unit="run", disable=not progress)
     if workers <= 1:
+        pin_threads()
         for i, job in enumerate(jobs):
             results[i] = _run_pair(job)
             bar.update(len(planners))
     else:
         ctx = mp.get_context("spawn")
-        with ctx.Pool(min(workers, len(jobs)), initializer=_worker_init) as pool:
+        with ctx.Pool(min(workers, len(jobs)), initializer=pin_threads) as pool:
             for i, res in enumerate(pool.imap(_run_pair, jobs)):
                 results[i] = res
                 bar.update(len(planners))
@@ -406,7 +438,7 @@ def success_cell(s: dict[str, Any]) -> str:
 
 def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
     """The per-row summary as a Markdown table (events per km: stuck / recoveries / timeouts /
-    off the walkways; the revisited share and standing contacts where the runs report them)."""
+    off the walkways; the revisited share; pedestrians walking into the robot at rest per km)."""
     head = (
         "| Method | Success [95% CI] | Collisions /km | Events /km: stuck / recov. / timeout / "
         "off-route | Revisited | Standing contacts /km | NT /km | road / grass / curb /km | SPL "
@@ -424,7 +456,7 @@ def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
             f"| {row_label(name)} | {success_cell(s)} "
             f"| {_fmt(s['collisions_per_km'], 1)} | {events} "
             f"| {'N/A' if math.isnan(revisited) else f'{100 * revisited:.0f}%'} "
-            f"| {_fmt(s.get('standing_contacts_per_km', math.nan), 1)} "
+            f"| {_fmt(s.get('contacts_standing_per_km', math.nan), 1)} "
             f"| {_fmt(s['nt_per_km'], 0)} "
             f"| {_fmt(by['road'], 0)} / {_fmt(by['grass'], 0)} / {_fmt(by['curb'], 0)} "
             f"| {_fmt(s['spl'])} | {_fmt(s['path_ratio'])} | {_fmt(s['time_to_goal_s'], 0)} "

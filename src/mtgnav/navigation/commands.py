@@ -26,17 +26,19 @@ from mtgnav.navigation.benchmark import (
     _finite,
     benchmark_rows,
     dataset_worlds,
+    draw_pairs,
     drive_row,
     make_planner,
     pair_route,
     parse_row,
+    pin_threads,
     procedural_worlds,
     run_benchmark,
     run_row,
 )
 from mtgnav.navigation.benchmark import _world as bench_world
 from mtgnav.navigation.foxglove import write_mcap
-from mtgnav.navigation.gnss import GnssLocalisation
+from mtgnav.navigation.gnss import GnssConfig, GnssLocalisation
 from mtgnav.navigation.loop import NavConfig, NavRun, navigate
 from mtgnav.navigation.render import render_gif
 from mtgnav.navigation.routes import DegradeConfig, walkway_graph
@@ -51,6 +53,8 @@ from mtgnav.navigation.world import (
 from mtgnav.planning.route import GeoOrigin, Route
 
 log = logging.getLogger(__name__)
+
+DEFAULT_WORLDS = 10  # fresh campuses of the default benchmark
 
 
 def _config(cls, path: str | os.PathLike | None, sets: list[str] | None, base=None):
@@ -79,7 +83,7 @@ def navigate_command(
     ``start`` and ``goal`` a reachable pair 50-150 m apart is drawn from ``seed`` (which also
     seeds the scene, the pedestrians and the noise). Returns what ``run.json`` holds.
 
-    ``route``: a route file (GeoJSON in lon/lat with ``origin`` "LAT,LON[,YAW_DEG"], or a CSV
+    ``route``: a route file (GeoJSON in lon/lat with ``origin`` "LAT,LON[,YAW_DEG]", or a CSV
     of map-frame x,y; without a start and goal the run drives from its first point, facing the
     second, to its last) or ``"degraded"`` (the benchmark's degraded walkway route for the
     pair, seeded by its seed). ``goal_latlon`` gives the goal in lat/lon (needs ``origin``);
@@ -103,7 +107,7 @@ def navigate_command(
         raise NavigationError("give both --start and --goal, or neither (a pair is then drawn)")
     cfg = _config(NavConfig, config, sets)
     if replan_hz is not None:
-        cfg = from_dict(NavConfig, to_dict(cfg) | {"replan_hz": replan_hz}, where="--replan-hz")
+        cfg = _with_replan_hz(cfg, replan_hz)
     out_dir = writable_dir(out) if out is not None else None
     settings = settings or WorldSettings()
     nav_world = NavWorld.build(load_world_map(world, settings), settings, seed)
@@ -112,40 +116,130 @@ def navigate_command(
     else:
         shortest = nav_world.shortest_length(np.asarray(start[:2]), np.asarray(goal))
         pair = Pair(nav_world.map.name, tuple(start), tuple(goal), round(shortest, 3), seed)
+    options = frozenset({"gnss"} if gnss else set())
+    if route is not None:
+        options |= {"route"}
+    return _drive_one(nav_world, world, planner, pair, cfg, out_dir, progress,
+                      options=options, route=route_file, geo=geo)  # fmt: skip
+
+
+def _with_replan_hz(cfg: NavConfig, replan_hz: float) -> NavConfig:
+    data = to_dict(cfg)
+    data["navigator"]["replan_hz"] = replan_hz
+    return from_dict(NavConfig, data, where="--replan-hz")
+
+
+def _drive_one(
+    nav_world: NavWorld,
+    world: str,
+    planner: str,
+    pair: Pair,
+    cfg: NavConfig,
+    out_dir: Path | None,
+    progress: bool,
+    extra: dict[str, Any] | None = None,
+    options: frozenset[str] = frozenset(),
+    route: Route | None = None,
+    geo: GeoOrigin | None = None,
+    degrade: DegradeConfig | None = None,
+    gnss: GnssConfig | None = None,
+) -> dict[str, Any]:
+    """One recorded run of ``planner`` on ``pair``; writes run.json, .gif, .mcap to ``out_dir``.
+
+    ``options`` (a benchmark row's): "route" follows ``route``, or the pair's degraded route
+    (``degrade``) when None; "gnss" localises with GNSS and odometry (``gnss``).
+    """
     fallback = None
-    if route is not None and route_file is None:
-        route_file, fallback = pair_route(walkway_graph(nav_world), pair, DegradeConfig())
-    extras: dict[str, Any] = {}
-    if route_file is not None:
-        extras["route"] = route_file
-    if gnss:
-        extras["localisation"] = GnssLocalisation()
+    if "route" in options and route is None:
+        route, fallback = pair_route(walkway_graph(nav_world), pair, degrade or DegradeConfig())
+    localisation = GnssLocalisation(gnss) if "gnss" in options else None
     run = navigate(nav_world, make_planner(planner, nav_world), pair.start, pair.goal, cfg,
                    pair.seed, shortest=pair.shortest, record=out_dir is not None,
-                   progress=progress, **extras)  # fmt: skip
+                   progress=progress, route=route, localisation=localisation)  # fmt: skip
+    name = "+".join([planner, *sorted(options)])
     result = {
+        **(extra or {}),
         "world": world,
-        "planner": planner,
+        "planner": name,
         "start": list(pair.start),
         "goal": list(pair.goal),
         "seed": pair.seed,
-        "run": run_row(planner, pair, 0, run, cfg.motion.max_speed),
+        "run": run_row(name, pair, (extra or {}).get("pair", 0), run, cfg.motion.max_speed),
         "plan_statuses": _statuses(run),
         "config": to_dict(cfg),
-        "gnss": gnss,
+        "gnss": "gnss" in options,
     }
-    if route_file is not None:
-        result["route"] = {"source": str(route), "points": route_file.points.round(3).tolist(),
+    if route is not None:
+        result["route"] = {"points": route.points.round(3).tolist(),
                            "straight_line_fallback": fallback}  # fmt: skip
     if out_dir is not None:
         atomic_write_json(out_dir / "run.json", _finite(result))
-        if route_file is not None:
-            route_file.to_csv(out_dir / "route.csv")
+        if route is not None:
+            route.to_csv(out_dir / "route.csv")
             if geo is not None:
-                route_file.to_geojson(out_dir / "route.geojson", geo)
-        render_gif(run, nav_world, pair.goal, out_dir / "run.gif", title=planner)
+                route.to_geojson(out_dir / "route.geojson", geo)
+        render_gif(run, nav_world, pair.goal, out_dir / "run.gif", title=name)
         write_mcap(run, nav_world, pair.goal, out_dir / "run.mcap")
     return result
+
+
+def replay_pair_command(
+    index: int,
+    planner: str,
+    out: str | os.PathLike | None,
+    worlds: int | None = None,
+    pairs: int | None = None,
+    seed: int | None = None,
+    data: str | os.PathLike | None = None,
+    config: str | os.PathLike | None = None,
+    sets: list[str] | None = None,
+    replan_hz: float | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Rerun pair ``index`` of the benchmark given by the same ``--worlds`` / ``--data``,
+    ``--pairs``, ``--seed``, config and overrides: the same world, start, goal, run seed
+    (pedestrians, noise) and thread pinning, so the run repeats the benchmark's exactly.
+    ``planner`` is a benchmark row ("mtg+route+gnss": its degraded route and GNSS too)."""
+    base, options = parse_row(planner)
+    cfg, sources = _benchmark_setup(data, worlds, pairs, False, seed, replan_hz, config, sets)
+    drawn = draw_pairs(sources, cfg)
+    if not 0 <= index < len(drawn):
+        raise NavigationError(f"--pair {index}: the benchmark has pairs 0 .. {len(drawn) - 1}")
+    source, pair = drawn[index]
+    pin_threads()
+    nav_world = NavWorld.build(source.load(cfg.settings), cfg.settings, source.seed)
+    out_dir = writable_dir(out) if out is not None else None
+    extra = {"pair": index, "benchmark_seed": cfg.seed}
+    return _drive_one(nav_world, source.name, base, pair, cfg.nav, out_dir, progress, extra,
+                      options, degrade=cfg.degrade, gnss=cfg.gnss)  # fmt: skip
+
+
+def _benchmark_setup(
+    data, worlds, pairs, quick, seed, replan_hz, config, sets
+) -> tuple[BenchmarkConfig, list[WorldSource]]:
+    """The benchmark's config and worlds from the CLI's choices."""
+    if data is not None and worlds is not None:
+        raise NavigationError("give one of --data DIR (its test worlds) or --worlds N, not both")
+    if data is not None and quick:
+        raise NavigationError("--quick drives in its own small world; leave out --data")
+    base = BenchmarkConfig.quick() if quick else BenchmarkConfig()
+    sources: list[WorldSource]
+    if data is not None:
+        sources, settings = dataset_worlds(data)
+        base = BenchmarkConfig(settings=settings)
+    cfg = _config(BenchmarkConfig, config, sets, base)
+    changes: dict[str, Any] = {}
+    if pairs is not None:
+        changes["pairs"] = pairs
+    if seed is not None:
+        changes["seed"] = seed
+    if replan_hz is not None:
+        changes["nav"] = to_dict(_with_replan_hz(cfg.nav, replan_hz))
+    cfg = from_dict(BenchmarkConfig, to_dict(cfg) | changes, where="navigate benchmark")
+    if data is None:
+        n = worlds if worlds is not None else (1 if quick else DEFAULT_WORLDS)
+        sources = procedural_worlds(n, cfg.seed)
+    return cfg, sources
 
 
 def _statuses(run: NavRun) -> dict[str, int]:
@@ -153,9 +247,6 @@ def _statuses(run: NavRun) -> dict[str, int]:
     for p in run.plans:
         counts[p.status] = counts.get(p.status, 0) + 1
     return counts
-
-
-DEFAULT_WORLDS = 10  # fresh campuses of the default benchmark
 
 
 def benchmark_command(
@@ -183,29 +274,9 @@ def benchmark_command(
     ``quick``); ``gnss``: a row of the first planner (with the route) on GNSS (default: on,
     off with ``quick``). Planners may carry the options themselves ("mtg+route+gnss").
     """
-    if data is not None and worlds is not None:
-        raise NavigationError("give one of --data DIR (its test worlds) or --worlds N, not both")
-    if data is not None and quick:
-        raise NavigationError("--quick drives in its own small world; leave out --data")
     if route not in (None, "degraded", "none"):
         raise NavigationError(f"--route {route!r}: the benchmark's routes are 'degraded' or 'none'")
-    base = BenchmarkConfig.quick() if quick else BenchmarkConfig()
-    sources: list[WorldSource]
-    if data is not None:
-        sources, settings = dataset_worlds(data)
-        base = BenchmarkConfig(settings=settings)
-    cfg = _config(BenchmarkConfig, config, sets, base)
-    changes: dict[str, Any] = {}
-    if pairs is not None:
-        changes["pairs"] = pairs
-    if seed is not None:
-        changes["seed"] = seed
-    if replan_hz is not None:
-        changes["nav"] = to_dict(cfg.nav) | {"replan_hz": replan_hz}
-    cfg = from_dict(BenchmarkConfig, to_dict(cfg) | changes, where="navigate benchmark")
-    if data is None:
-        n = worlds if worlds is not None else (1 if quick else DEFAULT_WORLDS)
-        sources = procedural_worlds(n, cfg.seed)
+    cfg, sources = _benchmark_setup(data, worlds, pairs, quick, seed, replan_hz, config, sets)
     planners = planners or (QUICK_PLANNERS if quick else DEFAULT_PLANNERS)
     for name in planners:
         parse_row(name)

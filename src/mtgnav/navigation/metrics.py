@@ -16,6 +16,8 @@
 - **Time to goal**: median over the successful runs [s].
 - **Replans**: planning calls per run (mean) and their latency (median and p90 over every
   call, wall time of ``Planner.plan``) [ms].
+- **Revisited share**: the share of the distance driven over ground already visited (mean
+  over runs); **contacts while standing**: pedestrians walking into the robot at rest (sum).
 - **BARN score** (the BARN challenge's navigation metric): success x OT / clip(AT, 2 OT, 8 OT),
   OT = shortest / max speed, AT the time taken; at most 0.5; averaged over runs.
 """
@@ -70,9 +72,8 @@ def summarize(rows: Sequence[dict[str, Any]], latencies: Sequence[float]) -> dic
     """Per-planner metrics (module docstring) of its run rows and all its planning latencies.
 
     A row holds: outcome, success, distance_m, shortest_m, time_s, nt_m, nt_<class>_m for the
-    classes, spl, barn, n_plans; optionally recoveries (count), revisited_share (share of the
-    run's driving over ground already covered), standing_contacts (count) and route_fallback
-    (the route was the straight line), summarised when present.
+    classes, spl, barn, n_plans; optionally recoveries (count), revisited_share,
+    contacts_standing (count) and route_fallback (the route was the straight line).
     """
     n = len(rows)
     if n == 0:
@@ -88,11 +89,8 @@ def summarize(rows: Sequence[dict[str, Any]], latencies: Sequence[float]) -> dic
     extra: dict[str, Any] = {}
     if "recoveries" in rows[0]:
         events["recoveries_per_km"] = per_km(sum(r["recoveries"] for r in rows), km)
-    if "standing_contacts" in rows[0]:
-        extra["standing_contacts_per_km"] = per_km(sum(r["standing_contacts"] for r in rows), km)
-    if "revisited_share" in rows[0]:  # distance-weighted over the planner's runs
-        revisited = sum(r["revisited_share"] * r["distance_m"] for r in rows)
-        extra["revisited_share"] = revisited / km if km > 0 else math.nan
+    if "contacts_standing" in rows[0]:
+        extra["contacts_standing_per_km"] = per_km(sum(r["contacts_standing"] for r in rows), km)
     if any(r.get("route_fallback") not in (None, "") for r in rows):
         extra["route_fallbacks"] = sum(r["route_fallback"] is True for r in rows)
     return {
@@ -114,6 +112,8 @@ def summarize(rows: Sequence[dict[str, Any]], latencies: Sequence[float]) -> dic
         "latency_ms_median": float(np.median(lat)) if len(lat) else math.nan,
         "latency_ms_p90": float(np.percentile(lat, 90)) if len(lat) else math.nan,
         "barn": float(np.mean([r["barn"] for r in rows])),
+        "revisited_share": float(np.mean([r.get("revisited_share", 0.0) for r in rows])),
+        "contacts_standing": int(sum(r.get("contacts_standing", 0) for r in rows)),
         "distance_km": km / 1000.0,
         "outcomes": outcomes,
     }
