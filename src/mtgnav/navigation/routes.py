@@ -22,9 +22,10 @@ router's map gets wrong:
   position (the mean of their offsets there), so the degraded graph stays connected where the
   true one is.
 
-**The route** (``degraded_route``) is the shortest path on the degraded graph between the
-graph points nearest the start and the goal, with the start and goal themselves at its ends;
-when the degraded graph does not connect them the route is the straight line (``fallback``
+**The route** (``degraded_route``) is the shortest path on the degraded graph between its
+points nearest the start and the goal (on the connected part of the graph nearest both, within
+30 m, as a router snaps to routable ways), with the start and goal themselves at its ends;
+when no part of the degraded graph serves both, the route is the straight line (``fallback``
 says so; the benchmark counts how often).
 """
 
@@ -36,8 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
-from scipy.spatial import cKDTree
+from scipy.sparse.csgraph import connected_components, dijkstra
 
 from mtgnav.config import ConfigError
 from mtgnav.navigation.world import NavWorld
@@ -78,8 +78,6 @@ class WalkwayGraph:
 
     def components(self) -> np.ndarray:
         """(V,) connected-component label of each node."""
-        from scipy.sparse.csgraph import connected_components
-
         n = len(self.nodes)
         rows = [e.a for e in self.edges]
         cols = [e.b for e in self.edges]
@@ -350,9 +348,15 @@ class RoutePlan:
     fallback: bool
 
 
-def graph_route(graph: WalkwayGraph, start: np.ndarray, goal: np.ndarray) -> RoutePlan:
-    """The shortest path on ``graph`` between its points nearest ``start`` and ``goal`` (2,),
-    with the start and goal at its ends; the straight line when they are not connected."""
+def graph_route(
+    graph: WalkwayGraph, start: np.ndarray, goal: np.ndarray, snap: float = 30.0
+) -> RoutePlan:
+    """The shortest path on ``graph`` from ``start`` to ``goal`` (2,), with them at its ends.
+
+    As a router snaps to the routable ways near the requested points: among the connected parts
+    of the graph with a point within ``snap`` [m] of both, the one nearest them (summed); its
+    points nearest the start and the goal are the path's ends. The straight line when no part
+    serves both."""
     start, goal = np.asarray(start, np.float64)[:2], np.asarray(goal, np.float64)[:2]
     straight = RoutePlan(np.stack([start, goal]), True)
     if not graph.edges:
@@ -371,11 +375,20 @@ def graph_route(graph: WalkwayGraph, start: np.ndarray, goal: np.ndarray) -> Rou
         lengths += list(np.hypot(*np.diff(pts, axis=0).T) + 1e-6)
     xy = np.vstack(verts)
     adj = coo_matrix((lengths, (rows, cols)), shape=(nv, nv)).tocsr()
-    tree = cKDTree(xy)
-    src, dst = int(tree.query(start)[1]), int(tree.query(goal)[1])
-    dist, pred = dijkstra(adj, directed=False, indices=src, return_predecessors=True)
-    if not np.isfinite(dist[dst]):
+    label = connected_components(adj, directed=False)[1]
+    d_start, d_goal = np.hypot(*(xy - start).T), np.hypot(*(xy - goal).T)
+    best = None  # (snap distances, start vertex, goal vertex) over the components
+    for c in np.unique(label):
+        ids = np.flatnonzero(label == c)
+        i, j = ids[np.argmin(d_start[ids])], ids[np.argmin(d_goal[ids])]
+        if max(d_start[i], d_goal[j]) <= snap and (
+            best is None or d_start[i] + d_goal[j] < best[0]
+        ):
+            best = (d_start[i] + d_goal[j], int(i), int(j))
+    if best is None:
         return straight
+    _, src, dst = best
+    dist, pred = dijkstra(adj, directed=False, indices=src, return_predecessors=True)
     chain = [dst]
     while chain[-1] != src:
         chain.append(int(pred[chain[-1]]))
