@@ -632,7 +632,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument(
         "--worlds", type=int, help="or: this many fresh procedural campuses (default 10)"
     )
-    q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 50)")
+    q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 20)")
     q.add_argument(
         "--quick", action="store_true", help="a small benchmark: one 80 m campus, 1-degree lidar"
     )
