@@ -650,10 +650,8 @@ def build_parser() -> argparse.ArgumentParser:
         "GIF and MCAP of a representative success and failure.",
     )
     q.add_argument("--data", type=Path, help="dataset folder: navigate its test worlds")
-    q.add_argument(
-        "--worlds", type=int, help="or: this many fresh procedural campuses (default 10)"
-    )
-    q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 20)")
+    q.add_argument("--worlds", type=int, help="or: this many fresh procedural campuses (default 8)")
+    q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 16)")
     q.add_argument(
         "--quick", action="store_true", help="a small benchmark: one 80 m campus, 1-degree lidar"
     )

@@ -113,7 +113,7 @@ class BenchmarkConfig:
     nav: NavConfig = field(default_factory=NavConfig)
     degrade: DegradeConfig = field(default_factory=DegradeConfig)  # the rows with a route
     gnss: GnssConfig = field(default_factory=GnssConfig)  # the rows on GNSS
-    pairs: int = 20  # in all, spread evenly over the worlds (20 min budget: docs/routes.md)
+    pairs: int = 16  # in all, spread evenly over the worlds (20 min budget: docs/routes.md)
     distance: tuple[float, float] = (50.0, 300.0)  # straight-line start-goal distance
     seed: int = 1
 

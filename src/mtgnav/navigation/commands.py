@@ -54,7 +54,7 @@ from mtgnav.planning.route import GeoOrigin, Route
 
 log = logging.getLogger(__name__)
 
-DEFAULT_WORLDS = 10  # fresh campuses of the default benchmark
+DEFAULT_WORLDS = 8  # fresh campuses of the default benchmark (20 min budget: docs/routes.md)
 
 
 def _config(cls, path: str | os.PathLike | None, sets: list[str] | None, base=None):
