@@ -189,7 +189,8 @@ def _navigate_options(q: argparse.ArgumentParser) -> None:
         action="append",
         metavar="NAME|CHECKPOINT",
         help="shipped name, registered peer, checkpoint folder, 'oracle' or 'straight' "
-        "(benchmark: repeat it; default all)",
+        "(benchmark: repeat it, a row may add +route and +gnss, e.g. mtg+route+gnss; default "
+        "mtg, mtg1, geometric, library, oracle)",
     )
     q.add_argument("--replan-hz", type=float, default=None, help="replanning rate (default 1)")
     q.add_argument("--config", type=Path, help="YAML of the loop's (benchmark's) settings")
