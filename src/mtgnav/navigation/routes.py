@@ -279,10 +279,10 @@ def degrade(graph: WalkwayGraph, seed: int, cfg: DegradeConfig | None = None) ->
         if e.length < cfg.small_length and (deg[e.a] == 1 or deg[e.b] == 1)
     ]
     dropped_small = [i for i in small if rng.random() < cfg.small_drop]
-    rest = [i for i in range(n) if i not in set(small)]
-    share = rng.uniform(*cfg.drop_fraction)
-    k = round(share * len(rest))
-    dropped_random = sorted(int(i) for i in rng.choice(rest, size=k, replace=False)) if k else []
+    small_set = set(small)
+    rest = [i for i in range(n) if i not in small_set]
+    n_drop = round(rng.uniform(*cfg.drop_fraction) * len(rest))
+    dropped_random = sorted(int(i) for i in rng.choice(rest, size=n_drop, replace=False))
     gone = set(dropped_small) | set(dropped_random)
     kept = [i for i in range(n) if i not in gone]
     lo, hi = cfg.offset
