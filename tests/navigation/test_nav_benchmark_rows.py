@@ -41,3 +41,17 @@ def test_the_table_shows_success_with_its_wilson_interval_and_counts():
         "| MTG + route | 0.72 [0.58, 0.83] (36/50) | 0.0 | 2.8 / N/A / 0.0 / 0.0 "
     )
     assert len(table[0].split("|")) == len(table[2].split("|"))
+
+
+def test_a_run_row_counts_the_recoveries_begun(room):
+    """Walled in, the robot recovers once (turning in steps all the way round), then gives up."""
+    from mtgnav.navigation import navigate
+    from mtgnav.navigation.benchmark import make_planner, run_row
+    from mtgnav.navigation.world import Pair
+
+    run = navigate(room, make_planner("straight", room), (6.0, 6.0, 0.0), (6.0, 20.0), None, 0,
+                   shortest=20.0)  # fmt: skip
+    pair = Pair("room", (6.0, 6.0, 0.0), (6.0, 20.0), 20.0, 0)
+    row = run_row("straight", pair, 0, run, 1.5)
+    assert run.outcome == "stuck" and len(run.plans) > 2
+    assert row["recoveries"] == 1
