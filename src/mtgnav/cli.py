@@ -210,7 +210,8 @@ def _navigate_options(q: argparse.ArgumentParser) -> None:
         action="append",
         metavar="NAME|CHECKPOINT",
         help="shipped name, registered peer, checkpoint folder, 'oracle' or 'straight' "
-        "(benchmark: repeat it; default all)",
+        "(benchmark: repeat it, a row may add +route and +gnss, e.g. mtg+route+gnss; default "
+        "mtg, mtg1, geometric, library, oracle)",
     )
     q.add_argument("--replan-hz", type=float, default=None, help="replanning rate (default 1)")
     q.add_argument("--config", type=Path, help="YAML of the loop's (benchmark's) settings")
@@ -229,10 +230,16 @@ def cmd_navigate(args: argparse.Namespace) -> int:
                 "--pair replays a benchmark pair: give --worlds N or --data DIR (with the "
                 "benchmark's --seed and --pairs), not --world, --start or --goal"
             )
+        if args.route not in (None, "degraded") or args.goal_latlon is not None:
+            raise NavigationError(
+                "--pair replays a benchmark row: --route degraded (or PLANNER+route) and "
+                "--gnss only; no route file or --goal-latlon"
+            )
         from mtgnav.navigation.commands import replay_pair_command
 
+        row = args.planner[0] + ("+route" if args.route else "") + ("+gnss" if args.gnss else "")
         result = replay_pair_command(
-            args.pair, args.planner[0], args.out, args.worlds, args.pairs, args.seed, args.data,
+            args.pair, row, args.out, args.worlds, args.pairs, args.seed, args.data,
             args.config, args.set, args.replan_hz, quick=args.quick, overwrite=args.overwrite,
         )  # fmt: skip
     else:
@@ -242,7 +249,9 @@ def cmd_navigate(args: argparse.Namespace) -> int:
             raise NavigationError("--worlds, --pairs and --data go with --pair N (or benchmark)")
         result = navigate_command(
             args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz,
-            0 if args.seed is None else args.seed, args.config, args.set, overwrite=args.overwrite,
+            0 if args.seed is None else args.seed, args.config, args.set, route=args.route,
+            origin=args.origin, goal_latlon=args.goal_latlon, gnss=args.gnss,
+            overwrite=args.overwrite,
         )  # fmt: skip
     r = result["run"]
     print(
@@ -262,7 +271,7 @@ def cmd_navigate_benchmark(args: argparse.Namespace) -> int:
     result = benchmark_command(
         args.planner, args.out, args.data, args.worlds, args.pairs, args.quick, args.seed,
         args.workers, args.replan_hz, args.config, args.set, args.gif_planner, not args.no_gif,
-        overwrite=args.overwrite,
+        route=args.route, gnss=args.gnss, overwrite=args.overwrite,
     )  # fmt: skip
     print(markdown_table(result["summary"]))
     print(f"wrote {args.out}/results.json, runs.csv, table.md")
@@ -707,6 +716,23 @@ def build_parser() -> argparse.ArgumentParser:
     nav.add_argument(
         "--overwrite", action="store_true", help="replace an earlier run's files in --out"
     )
+    nav.add_argument(
+        "--route",
+        metavar="FILE|degraded",
+        help="a coarse route to follow: GeoJSON LineString in lon/lat (with --origin) or CSV of "
+        "map-frame x,y (without --start/--goal: drive it from its first point to its last); "
+        "'degraded': the benchmark's degraded walkway route for the pair",
+    )
+    nav.add_argument(
+        "--origin",
+        metavar="LAT,LON[,YAW]",
+        help="the map origin's latitude, longitude [deg] and the map x axis's yaw from east "
+        "[deg, counter-clockwise] (for GeoJSON routes and --goal-latlon)",
+    )
+    nav.add_argument("--goal-latlon", type=_pair, metavar="LAT,LON", help="goal in lat/lon [deg]")
+    nav.add_argument(
+        "--gnss", action="store_true", help="the robot's pose from GNSS fused with odometry"
+    )
     _navigate_options(nav)
     nav.set_defaults(func=cmd_navigate)
     nsub = nav.add_subparsers(dest="navigate_command", metavar="SUBCOMMAND")
@@ -715,13 +741,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="every planner on the same start/goal pairs in held-out worlds",
         description="Start/goal pairs 50-300 m apart (straight line), reachable on traversable "
         "ground, in a dataset's test worlds (--data) or fresh campuses (--worlds); every "
-        "planner drives every pair with the same pedestrians. Writes results.json, runs.csv, "
-        "table.md and, for one planner, the GIF and MCAP of a representative success and "
-        "failure.",
+        "planner drives every pair with the same pedestrians, without and with a degraded "
+        "walkway route (--route), and one row on GNSS (--gnss). Writes results.json, runs.csv, "
+        "table.md (success with Wilson 95% intervals, events per km) and, for one row, the "
+        "GIF and MCAP of a representative success and failure.",
     )
     q.add_argument("--data", type=Path, help="dataset folder: navigate its test worlds")
-    q.add_argument("--worlds", type=int, help="or: this many fresh procedural campuses")
-    q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 20)")
+    q.add_argument("--worlds", type=int, help="or: this many fresh procedural campuses (default 8)")
+    q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 16)")
     q.add_argument(
         "--quick",
         action="store_true",
@@ -734,6 +761,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--gif-planner", default=None, help="planner whose success and failure are recorded"
     )
     q.add_argument("--no-gif", action="store_true", help="record no GIF or MCAP")
+    q.add_argument(
+        "--route",
+        choices=["degraded", "none"],
+        default=None,
+        help="'degraded': every planner also with the degraded walkway route (default; "
+        "--quick: none)",
+    )
+    q.add_argument(
+        "--gnss",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="a row of the first planner (with the route) on GNSS fused with odometry "
+        "(default on; --quick: off)",
+    )
     q.add_argument("--out", required=True, type=Path, help="output folder")
     q.add_argument(
         "--overwrite", action="store_true", help="replace an earlier benchmark's files in --out"

@@ -20,22 +20,30 @@ import numpy as np
 from mtgnav._io import atomic_write_json, claim_outputs, removed_on_error, writable_dir
 from mtgnav.config import apply_overrides, from_dict, load_yaml, to_dict
 from mtgnav.navigation.benchmark import (
+    DEFAULT_PLANNERS,
     QUICK_PLANNERS,
     BenchmarkConfig,
     WorldSource,
     _finite,
+    benchmark_rows,
     check_workers,
     dataset_worlds,
     draw_pairs,
+    drive_row,
     make_planner,
+    pair_route,
+    parse_row,
     pin_threads,
     procedural_worlds,
     run_benchmark,
     run_row,
 )
+from mtgnav.navigation.benchmark import _world as bench_world
 from mtgnav.navigation.foxglove import write_mcap
+from mtgnav.navigation.gnss import GnssConfig, GnssLocalisation
 from mtgnav.navigation.loop import NavConfig, NavRun, navigate
 from mtgnav.navigation.render import render_gif
+from mtgnav.navigation.routes import DegradeConfig, walkway_graph
 from mtgnav.navigation.world import (
     NavigationError,
     NavWorld,
@@ -44,8 +52,11 @@ from mtgnav.navigation.world import (
     load_world_map,
     sample_pairs,
 )
+from mtgnav.planning.route import GeoOrigin, Route
 
 log = logging.getLogger(__name__)
+
+DEFAULT_WORLDS = 8  # fresh campuses of the default benchmark (20 min budget: docs/routes.md)
 
 
 def _config(cls, path: str | os.PathLike | None, sets: list[str] | None, base=None):
@@ -55,7 +66,7 @@ def _config(cls, path: str | os.PathLike | None, sets: list[str] | None, base=No
 
 # What each command writes into its --out folder: an earlier run's files, which are refused
 # unless --overwrite (which removes them first).
-NAVIGATE_OUTPUTS = ("run.json", "run.gif", "run.mcap")
+NAVIGATE_OUTPUTS = ("run.json", "run.gif", "run.mcap", "route.csv", "route.geojson")
 BENCHMARK_OUTPUTS = ("results.json", "runs.csv", "table.md") + tuple(
     f"*-{kind}.{ext}" for kind in ("success", "failure") for ext in ("gif", "mcap")
 )  # the recordings are <planner>-success.gif ... (see record_examples)
@@ -73,14 +84,39 @@ def navigate_command(
     sets: list[str] | None = None,
     progress: bool = True,
     settings: WorldSettings | None = None,
+    route: str | os.PathLike | None = None,
+    origin: str | None = None,
+    goal_latlon: tuple[float, float] | None = None,
+    gnss: bool = False,
     overwrite: bool = False,
 ) -> dict[str, Any]:
     """One run in a world raised with ``settings`` (default ``WorldSettings()``); without
     ``start`` and ``goal`` a reachable pair 50-150 m apart is drawn from ``seed`` (which also
     seeds the scene, the pedestrians and the noise). Returns what ``run.json`` holds.
 
+    ``route``: a route file (GeoJSON in lon/lat with ``origin`` "LAT,LON[,YAW_DEG]", or a CSV
+    of map-frame x,y; without a start and goal the run drives from its first point, facing the
+    second, to its last) or ``"degraded"`` (the benchmark's degraded walkway route for the
+    pair, seeded by its seed). ``goal_latlon`` gives the goal in lat/lon (needs ``origin``);
+    ``gnss``: the robot knows its pose from GNSS fused with odometry, not exactly.
+
     Earlier outputs in ``out`` are refused unless ``overwrite`` (which removes them first); a
-    failed write (a full disk) leaves none of the three files."""
+    failed write (a full disk) leaves none of them.
+    """
+    geo = GeoOrigin.parse(origin) if origin is not None else None
+    if goal_latlon is not None:
+        if goal is not None:
+            raise NavigationError("give the goal once: --goal X,Y or --goal-latlon LAT,LON")
+        if geo is None:
+            raise NavigationError("--goal-latlon needs the map's origin: --origin LAT,LON")
+        goal = tuple(float(v) for v in geo.to_map(*goal_latlon, where="--goal-latlon"))
+    route_file = None
+    if route is not None and str(route) != "degraded":
+        route_file = Route.load(route, geo)
+        if start is None and goal is None:
+            p0, p1 = route_file.points[0], route_file.points[1]
+            start = (float(p0[0]), float(p0[1]), math.atan2(p1[1] - p0[1], p1[0] - p0[0]))
+            goal = (float(route_file.points[-1, 0]), float(route_file.points[-1, 1]))
     if (start is None) != (goal is None):
         raise NavigationError("give both --start and --goal, or neither (a pair is then drawn)")
     cfg = _config(NavConfig, config, sets)
@@ -103,7 +139,11 @@ def navigate_command(
     else:
         shortest = nav_world.shortest_length(np.asarray(start[:2]), np.asarray(goal))
         pair = Pair(nav_world.map.name, tuple(start), tuple(goal), round(shortest, 3), seed)
-    return _drive_one(nav_world, world, planner, pair, cfg, out_dir, progress)
+    options = frozenset({"gnss"} if gnss else set())
+    if route is not None:
+        options |= {"route"}
+    return _drive_one(nav_world, world, planner, pair, cfg, out_dir, progress,
+                      options=options, route=route_file, geo=geo)  # fmt: skip
 
 
 def _with_replan_hz(cfg: NavConfig, replan_hz: float) -> NavConfig:
@@ -121,25 +161,47 @@ def _drive_one(
     out_dir: Path | None,
     progress: bool,
     extra: dict[str, Any] | None = None,
+    options: frozenset[str] = frozenset(),
+    route: Route | None = None,
+    geo: GeoOrigin | None = None,
+    degrade: DegradeConfig | None = None,
+    gnss: GnssConfig | None = None,
 ) -> dict[str, Any]:
-    """One recorded run of ``planner`` on ``pair``; writes run.json, .gif, .mcap to ``out_dir``."""
+    """One recorded run of ``planner`` on ``pair``; writes run.json, .gif, .mcap to ``out_dir``.
+
+    ``options`` (a benchmark row's): "route" follows ``route``, or the pair's degraded route
+    (``degrade``) when None; "gnss" localises with GNSS and odometry (``gnss``).
+    """
+    fallback = None
+    if "route" in options and route is None:
+        route, fallback = pair_route(walkway_graph(nav_world), pair, degrade or DegradeConfig())
+    localisation = GnssLocalisation(gnss) if "gnss" in options else None
     run = navigate(nav_world, make_planner(planner, nav_world), pair.start, pair.goal, cfg,
                    pair.seed, shortest=pair.shortest, record=out_dir is not None,
-                   progress=progress)  # fmt: skip
+                   progress=progress, route=route, localisation=localisation)  # fmt: skip
+    name = "+".join([planner, *sorted(options)])
     result = {
         **(extra or {}),
         "world": world,
-        "planner": planner,
+        "planner": name,
         "start": list(pair.start),
         "goal": list(pair.goal),
         "seed": pair.seed,
-        "run": run_row(planner, pair, (extra or {}).get("pair", 0), run, cfg.motion.max_speed),
+        "run": run_row(name, pair, (extra or {}).get("pair", 0), run, cfg.motion.max_speed),
         "plan_statuses": _statuses(run),
         "config": to_dict(cfg),
+        "gnss": "gnss" in options,
     }
+    if route is not None:
+        result["route"] = {"points": route.points.round(3).tolist(),
+                           "straight_line_fallback": fallback}  # fmt: skip
     if out_dir is not None:
         with removed_on_error(out_dir, NAVIGATE_OUTPUTS):
-            render_gif(run, nav_world, pair.goal, out_dir / "run.gif", title=planner)
+            if route is not None:
+                route.to_csv(out_dir / "route.csv")
+                if geo is not None:
+                    route.to_geojson(out_dir / "route.geojson", geo)
+            render_gif(run, nav_world, pair.goal, out_dir / "run.gif", title=name)
             write_mcap(run, nav_world, pair.goal, out_dir / "run.mcap")
             atomic_write_json(out_dir / "run.json", _finite(result))
     return result
@@ -163,10 +225,12 @@ def replay_pair_command(
     """Rerun pair ``index`` of the benchmark given by the same ``--worlds`` / ``--data`` /
     ``--quick``, ``--pairs``, ``--seed``, config and overrides: the same world, start, goal,
     run seed (pedestrians, noise) and thread pinning, so the run repeats the benchmark's
-    exactly. Earlier outputs in ``out`` are refused unless ``overwrite``."""
+    exactly. ``planner`` is a benchmark row ("mtg+route+gnss": its degraded route and GNSS too).
+    Earlier outputs in ``out`` are refused unless ``overwrite``."""
+    base, options = parse_row(planner)
     cfg, sources = _benchmark_setup(data, worlds, pairs, quick, seed, replan_hz, config, sets)
     if quick:
-        cfg = _quick_sensor(cfg, [planner])
+        cfg = _quick_sensor(cfg, [base])
     if out is not None:
         claim_outputs(out, NAVIGATE_OUTPUTS, overwrite)
     drawn = draw_pairs(sources, cfg)
@@ -177,15 +241,16 @@ def replay_pair_command(
     nav_world = NavWorld.build(source.load(cfg.settings), cfg.settings, source.seed)
     out_dir = writable_dir(out) if out is not None else None
     extra = {"pair": index, "benchmark_seed": cfg.seed}
-    return _drive_one(nav_world, source.name, planner, pair, cfg.nav, out_dir, progress, extra)
+    return _drive_one(nav_world, source.name, base, pair, cfg.nav, out_dir, progress, extra,
+                      options, degrade=cfg.degrade, gnss=cfg.gnss)  # fmt: skip
 
 
 def _benchmark_setup(
     data, worlds, pairs, quick, seed, replan_hz, config, sets
 ) -> tuple[BenchmarkConfig, list[WorldSource]]:
     """The benchmark's config and worlds from the CLI's choices."""
-    if (data is None) == (worlds is None) and not quick:
-        raise NavigationError("give one of --data DIR (its test worlds) or --worlds N")
+    if data is not None and worlds is not None:
+        raise NavigationError("give one of --data DIR (its test worlds) or --worlds N, not both")
     if data is not None and quick:
         raise NavigationError("--quick drives in its own small world; leave out --data")
     base = BenchmarkConfig.quick() if quick else BenchmarkConfig()
@@ -203,7 +268,8 @@ def _benchmark_setup(
         changes["nav"] = to_dict(_with_replan_hz(cfg.nav, replan_hz))
     cfg = from_dict(BenchmarkConfig, to_dict(cfg) | changes, where="navigate benchmark")
     if data is None:
-        sources = procedural_worlds(1 if quick and worlds is None else worlds, cfg.seed)
+        n = worlds if worlds is not None else (1 if quick else DEFAULT_WORLDS)
+        sources = procedural_worlds(n, cfg.seed)
     return cfg, sources
 
 
@@ -229,28 +295,37 @@ def benchmark_command(
     gif_planner: str | None = None,
     gifs: bool = True,
     progress: bool = True,
+    route: str | None = None,
+    gnss: bool | None = None,
     overwrite: bool = False,
 ) -> dict[str, Any]:
     """The benchmark of ``navigation.benchmark`` with the CLI's choices; see the module doc.
 
+    Without ``data`` or ``worlds``: ``DEFAULT_WORLDS`` fresh campuses. ``route``: "degraded"
+    (every planner also with the degraded route; the default) or "none" (the default of
+    ``quick``); ``gnss``: a row of the first planner (with the route) on GNSS (default: on,
+    off with ``quick``). Planners may carry the options themselves ("mtg+route+gnss").
     Earlier outputs in ``out`` are refused unless ``overwrite`` (which removes them first); a
     failed write (a full disk) leaves none of them. ``quick`` with a learned planner drives
-    with that planner's lidar (the quick 1-degree lidar fits no shipped model)."""
+    with that planner's lidar (the quick 1-degree lidar fits no shipped model).
+    """
     check_workers(workers)
+    if route not in (None, "degraded", "none"):
+        raise NavigationError(f"--route {route!r}: the benchmark's routes are 'degraded' or 'none'")
     cfg, sources = _benchmark_setup(data, worlds, pairs, quick, seed, replan_hz, config, sets)
-    planners = planners or (QUICK_PLANNERS if quick else None)
-    if not planners:
-        from mtgnav.navigation.benchmark import DEFAULT_PLANNERS
-
-        planners = DEFAULT_PLANNERS
-    who = gif_planner or ("mtg" if "mtg" in planners else planners[0])
-    if gifs and who not in planners:
-        raise NavigationError(f"--gif-planner {who!r} is not among the planners {planners}")
+    planners = planners or (QUICK_PLANNERS if quick else DEFAULT_PLANNERS)
+    for name in planners:
+        parse_row(name)
+    with_route = (route or ("none" if quick else "degraded")) == "degraded"
+    rows = benchmark_rows(planners, with_route, (not quick) if gnss is None else gnss)
+    who = gif_planner or ("mtg" if "mtg" in rows else rows[0])
+    if gifs and who not in rows:
+        raise NavigationError(f"--gif-planner {who!r} is not among the rows {rows}")
     if quick:
-        cfg = _quick_sensor(cfg, planners)
+        cfg = _quick_sensor(cfg, [parse_row(r)[0] for r in rows])
     out = writable_dir(claim_outputs(out, BENCHMARK_OUTPUTS, overwrite))
     with removed_on_error(out, BENCHMARK_OUTPUTS):
-        result = run_benchmark(planners, sources, cfg, out, workers=workers, progress=progress)
+        result = run_benchmark(rows, sources, cfg, out, workers=workers, progress=progress)
         if gifs:
             result["recordings"] = record_examples(result, who, sources, cfg, out)
             atomic_write_json(out / "results.json", _finite(result))
@@ -310,9 +385,9 @@ def record_examples(
     for kind, row in pick_examples(rows).items():
         p = result["pairs"][row["pair"]]
         source = by_name[p["world"]]
-        world = NavWorld.build(source.load(cfg.settings), cfg.settings, source.seed)
-        run = navigate(world, make_planner(planner, world), tuple(p["start"]), tuple(p["goal"]),
-                       cfg.nav, p["seed"], shortest=p["shortest_m"], record=True)  # fmt: skip
+        pair = Pair(p["world"], tuple(p["start"]), tuple(p["goal"]), p["shortest_m"], p["seed"])
+        run, _ = drive_row(planner, source, cfg, pair, record=True)
+        world = bench_world(source, cfg.settings)
         if run.outcome != row["outcome"] or not math.isclose(
             run.distance, row["distance_m"], abs_tol=0.01
         ):
