@@ -194,6 +194,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _numbers(text: str) -> str:
+    """A comma list of numbers kept as text for the option's own parser (argparse type for
+    --origin, so that a negative latitude is read as its value, see ``_join_negative_values``)."""
+    return text
+
+
 def _pose(text: str) -> tuple[float, float, float]:
     """``"X,Y,YAW"`` -> (x [m], y [m], yaw [rad]) (argparse type for --start)."""
     try:
@@ -725,6 +731,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     nav.add_argument(
         "--origin",
+        type=_numbers,
         metavar="LAT,LON[,YAW]",
         help="the map origin's latitude, longitude [deg] and the map x axis's yaw from east "
         "[deg, counter-clockwise] (for GeoJSON routes and --goal-latlon)",
@@ -831,10 +838,10 @@ _NUMBER_LIST = re.compile(r"-[0-9.]+(?:[eE][-+]?[0-9]+)?(?:,[-+]?[0-9.]+(?:[eE][
 
 def _value_options(parser: argparse.ArgumentParser) -> set[str]:
     """The option strings, in ``parser`` and its subcommands, whose values are comma lists of
-    numbers (``_pair``, ``_pose``)."""
+    numbers (``_pair``, ``_pose``, ``_numbers``)."""
     found = set()
     for action in parser._actions:
-        if action.type in (_pair, _pose):
+        if action.type in (_pair, _pose, _numbers):
             found.update(action.option_strings)
         if isinstance(action, argparse._SubParsersAction):
             for sub in action.choices.values():

@@ -100,3 +100,16 @@ def test_standing_contacts_per_km_and_route_fallbacks_are_counted():
     assert s["contacts_standing_per_km"] == pytest.approx(2 / 0.4)
     assert s["route_fallbacks"] == 1
     assert "route_fallbacks" not in summarize([row("reached", 1.0, 1.0, 1.0)], [])
+
+
+def test_stage_latencies_are_summarised_as_medians_over_runs():
+    rows = [
+        row("reached", 300.0, 250.0, 200.0)
+        | {"latency_model_ms_median": 2.0, "latency_safety_ms_median": 1.0},
+        row("timeout", 200.0, 250.0, 300.0)
+        | {"latency_model_ms_median": 4.0, "latency_safety_ms_median": math.nan},
+        row("reached", 100.0, 90.0, 80.0)
+        | {"latency_model_ms_median": 3.0, "latency_safety_ms_median": 5.0},
+    ]
+    s = summarize(rows, [1.0, 2.0])  # a run without a plan has NaN; it is left out
+    assert s["stage_latency_ms"] == {"model": 3.0, "safety": 3.0}

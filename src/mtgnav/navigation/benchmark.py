@@ -72,6 +72,8 @@ LABELS = {
 }
 
 
+PLAN_STAGES = ("binning", "model", "safety", "choice")  # reported per run (runs.csv)
+
 # Bounds of the benchmark's counts (command line or config), checked before any world is built.
 MAX_PAIRS = 100_000
 MAX_WORLDS = 10_000
@@ -265,6 +267,9 @@ def run_row(planner: str, pair: Pair, index: int, run: NavRun, max_speed: float)
         ),
         "latency_ms_median": round(float(np.median(lat)), 3) if lat else math.nan,
     }
+    for stage in PLAN_STAGES:  # where the planning time goes (Plan.timings_ms)
+        ms = [p.stages_ms[stage] for p in run.plans if stage in p.stages_ms]
+        row[f"latency_{stage}_ms_median"] = round(float(np.median(ms)), 3) if ms else math.nan
     return row
 
 

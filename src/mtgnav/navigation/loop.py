@@ -105,7 +105,8 @@ class PlanRecord:
             the navigator judged it; committed: no goal behind (a route taken after a turn to
             the goal or out of a dead end).
         latency_ms: wall time of ``Planner.plan`` (with the oracle's ground truth) [ms];
-            command: the navigator's status after it.
+            command: the navigator's status after it; stages_ms: the plan's wall time per
+            stage (``Plan.timings_ms``: binning, history, model, safety, choice) [ms].
     """
 
     t: float
@@ -117,6 +118,7 @@ class PlanRecord:
     committed: bool
     latency_ms: float
     command: str = ""
+    stages_ms: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -355,7 +357,8 @@ def navigate(
         if cmd.plan is not None:
             plans.append(
                 PlanRecord(t, pose.copy(), cmd.plan.trajectories, cmd.chosen, cmd.vetoed,
-                           cmd.plan_status, cmd.committed, cmd.plan_ms, cmd.status)
+                           cmd.plan_status, cmd.committed, cmd.plan_ms, cmd.status,
+                           dict(cmd.plan.timings_ms))
             )  # fmt: skip
         if cmd.status == "stuck":
             outcome = "stuck"

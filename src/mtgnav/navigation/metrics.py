@@ -73,7 +73,8 @@ def summarize(rows: Sequence[dict[str, Any]], latencies: Sequence[float]) -> dic
 
     A row holds: outcome, success, distance_m, shortest_m, time_s, nt_m, nt_<class>_m for the
     classes, spl, barn, n_plans; optionally recoveries (count), revisited_share,
-    contacts_standing (count) and route_fallback (the route was the straight line).
+    contacts_standing (count), route_fallback (the route was the straight line) and
+    latency_<stage>_ms_median (the plans' median wall time per stage).
     """
     n = len(rows)
     if n == 0:
@@ -91,6 +92,13 @@ def summarize(rows: Sequence[dict[str, Any]], latencies: Sequence[float]) -> dic
         events["recoveries_per_km"] = per_km(sum(r["recoveries"] for r in rows), km)
     if "contacts_standing" in rows[0]:
         extra["contacts_standing_per_km"] = per_km(sum(r["contacts_standing"] for r in rows), km)
+    stages = [k for k in rows[0] if k.startswith("latency_") and k != "latency_ms_median"]
+    if stages:  # latency_<stage>_ms_median: the median over runs of each run's median
+        finite = {k: [r[k] for r in rows if math.isfinite(r[k])] for k in stages}
+        extra["stage_latency_ms"] = {
+            k[len("latency_") : -len("_ms_median")]: float(np.median(v)) if v else math.nan
+            for k, v in finite.items()
+        }
     if any(r.get("route_fallback") not in (None, "") for r in rows):
         extra["route_fallbacks"] = sum(r["route_fallback"] is True for r in rows)
     return {
