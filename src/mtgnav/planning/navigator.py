@@ -112,7 +112,7 @@ class NavigatorConfig:
     yield_wait: float = 4.0  # [s] of yielding before going round (0: never yield)
     moved: float = 0.3  # an obstacle return this far from every return of the scan before moved
     yield_range: float = 8.0  # moving obstacles are looked for this far
-    route_reach: float = 15.0
+    route_reach: float = 40.0  # [m] the carrot this far out: a 3-10 m offset route bends less
 
     def __post_init__(self) -> None:
         positive = ("replan_hz", "goal_radius", "recovery_turn_deg", "max_recovery_deg")
