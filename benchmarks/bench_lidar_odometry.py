@@ -20,19 +20,6 @@ from mtgnav.spec import SensorSpec
 from mtgnav.world.procedural import CampusConfig, generate_campus
 
 
-def true_velocities(rec, stamps_ns: np.ndarray) -> np.ndarray:
-    """(R, 2) forward speed and turn rate between consecutive lidar poses, at ``stamps_ns``."""
-    dr = rec.drive
-    poses, t = dr.lidar_poses, dr.lidar_t
-    d = np.diff(poses, axis=0)
-    forward = np.cos(poses[:-1, 2]) * d[:, 0] + np.sin(poses[:-1, 2]) * d[:, 1]
-    turn = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
-    mid = (t[:-1] + t[1:]) / 2
-    at = (stamps_ns - rec.cloud_stamp_ns[0]) * 1e-9 + t[0]
-    v, w = forward / np.diff(t), turn / np.diff(t)
-    return np.stack([np.interp(at, mid, v), np.interp(at, mid, w)], axis=1)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="campuses (one drive each)")
@@ -54,7 +41,7 @@ def main() -> None:
             seconds += time.perf_counter() - t0
             pairs += args.frames - 1
             registered += len(odom.stamp_ns)
-            errors.append(np.abs(odom.values - true_velocities(rec, odom.stamp_ns)))
+            errors.append(np.abs(odom.values - rec.lidar_velocities(odom.stamp_ns)))
     err = np.concatenate(errors)
     print(
         f"{args.seeds} drives x {args.frames} clouds, {args.res:g} deg lidar: {registered} of "

@@ -353,6 +353,25 @@ def cmd_data_from_bag(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bag_input_options(q: argparse.ArgumentParser) -> None:
+    """The input bag and its sensor topics, shared by ``data from-bag`` and ``bag plan``."""
+    q.add_argument("bag", type=Path, help="ROS 1 .bag file or ROS 2 bag folder (or .mcap/.db3)")
+    q.add_argument("--cloud-topic", required=True, help="sensor_msgs/PointCloud2 topic")
+    q.add_argument(
+        "--odom-topic",
+        default=None,
+        help="nav_msgs/Odometry or TwistStamped topic (not with --odom-source lidar)",
+    )
+    q.add_argument(
+        "--odom-source",
+        choices=["topic", "lidar"],
+        default="topic",
+        help="where the velocities come from: --odom-topic (default), or 'lidar': estimated "
+        "from the clouds (scan-to-scan registration) for a bag without odometry, flagged as "
+        "estimated in the outputs",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="mtgnav",
@@ -449,21 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
         "dataset with ground truth. Train/val/test are time blocks with gaps between them, "
         "never neighbouring frames.",
     )
-    q.add_argument("bag", type=Path, help="ROS 1 .bag file or ROS 2 bag folder (or .mcap/.db3)")
-    q.add_argument("--cloud-topic", required=True, help="sensor_msgs/PointCloud2 topic")
-    q.add_argument(
-        "--odom-topic",
-        default=None,
-        help="nav_msgs/Odometry or TwistStamped topic (not with --odom-source lidar)",
-    )
-    q.add_argument(
-        "--odom-source",
-        choices=["topic", "lidar"],
-        default="topic",
-        help="where the velocities come from: --odom-topic (default), or 'lidar': estimated "
-        "from the clouds (scan-to-scan registration) for a bag without odometry, flagged as "
-        "estimated in the outputs",
-    )
+    _bag_input_options(q)
     q.add_argument(
         "--pose-topic",
         required=True,
@@ -615,21 +620,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(visualization_msgs/MarkerArray), the plan as JSON (std_msgs/String) and the clouds, "
         "in the lidar's frame and stamps. No ROS install needed.",
     )
-    q.add_argument("bag", type=Path, help="ROS 1 .bag file or ROS 2 bag folder (or .mcap/.db3)")
-    q.add_argument("--cloud-topic", required=True, help="sensor_msgs/PointCloud2 topic")
-    q.add_argument(
-        "--odom-topic",
-        default=None,
-        help="nav_msgs/Odometry or TwistStamped topic (not with --odom-source lidar)",
-    )
-    q.add_argument(
-        "--odom-source",
-        choices=["topic", "lidar"],
-        default="topic",
-        help="where the velocities come from: --odom-topic (default), or 'lidar': estimated "
-        "from the clouds (scan-to-scan registration) for a bag without odometry, flagged as "
-        "estimated in the outputs",
-    )
+    _bag_input_options(q)
     q.add_argument(
         "--out", required=True, type=Path, help="bag to write (x.bag: ROS 1; else ROS 2 folder)"
     )

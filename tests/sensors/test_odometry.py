@@ -28,20 +28,6 @@ def lidar_only_bag(tmp_path_factory):
     return path, rec
 
 
-def _true_velocities(rec, stamps_ns):
-    """(R, 2) the robot's forward speed and turn rate between consecutive lidar poses, at the
-    middle of each pair, read at ``stamps_ns``."""
-    dr = rec.drive
-    poses, t = dr.lidar_poses, dr.lidar_t
-    d = np.diff(poses, axis=0)
-    forward = np.cos(poses[:-1, 2]) * d[:, 0] + np.sin(poses[:-1, 2]) * d[:, 1]
-    turn = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
-    mid = (t[:-1] + t[1:]) / 2
-    at = (stamps_ns - rec.cloud_stamp_ns[0]) * 1e-9 + t[0]
-    v, w = forward / np.diff(t), turn / np.diff(t)
-    return np.stack([np.interp(at, mid, v), np.interp(at, mid, w)], axis=1)
-
-
 def test_velocities_from_the_clouds_match_the_true_motion(lidar_only_bag):
     path, rec = lidar_only_bag
     with BagReader(path) as bag:
@@ -49,7 +35,7 @@ def test_velocities_from_the_clouds_match_the_true_motion(lidar_only_bag):
         odom = bag.lidar_odometry("/velodyne_points", SENSOR.mount_height)
     assert len(odom.stamp_ns) >= 35  # of 39 pairs
     assert np.all(np.diff(odom.stamp_ns) > 0) and np.isfinite(odom.values).all()
-    truth = _true_velocities(rec, odom.stamp_ns)
+    truth = rec.lidar_velocities(odom.stamp_ns)
     assert truth[:, 0].max() > 1.0  # the robot drives: standing still would not test much
     err = np.abs(odom.values - truth)
     assert err[:, 0].mean() < 0.15 and err[:, 1].mean() < 0.05, err.mean(axis=0)

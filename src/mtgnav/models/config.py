@@ -55,6 +55,17 @@ MAX_GRID_CELLS = 4096  # BEV pillars along one axis of the region of interest
 MAX_ROI = 1000.0  # [m] largest |bound| of the region of interest
 MAX_STEP_CLIP = 100.0  # [m]
 
+# The MLP hidden-width lists of a ModelConfig (each may be empty: no hidden layer).
+HIDDEN_LISTS = (
+    "lidar_hidden",
+    "velocity_hidden",
+    "condition_hidden",
+    "map_hidden",
+    "decoder_hidden",
+    "h0_hidden",
+    "output_hidden",
+)
+
 
 def _bounded(name: str, value: int, bound: int) -> None:
     if value > bound:
@@ -66,16 +77,7 @@ def _sizes_within_bounds(cfg: ModelConfig) -> None:
     for name in ("lidar_dim", "velocity_dim", "cond_dim", "latent_dim", "attention_ff"):
         _bounded(name, getattr(cfg, name), MAX_WIDTH)
     _bounded("gru_hidden", cfg.gru_hidden, MAX_WIDTH)
-    for name in (
-        "lidar_hidden",
-        "velocity_hidden",
-        "condition_hidden",
-        "map_hidden",
-        "decoder_hidden",
-        "h0_hidden",
-        "output_hidden",
-        "point_channels",
-    ):
+    for name in (*HIDDEN_LISTS, "point_channels"):
         widths = getattr(cfg, name)
         _bounded(f"{name} (layers)", len(widths), MAX_LAYERS)
         for w in widths:
@@ -209,15 +211,7 @@ class ModelConfig:
                 "gru_hidden",
             ),
         )
-        for name in (
-            "lidar_hidden",
-            "velocity_hidden",
-            "condition_hidden",
-            "map_hidden",
-            "decoder_hidden",
-            "h0_hidden",
-            "output_hidden",
-        ):
+        for name in HIDDEN_LISTS:
             if getattr(self, name):
                 _positive_ints(self, (name,))
         for name in ("range_convs", "bev_convs"):

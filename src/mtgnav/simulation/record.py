@@ -83,6 +83,19 @@ class Recording:
     pose_stamp_ns: np.ndarray
     counts: dict[str, int]
 
+    def lidar_velocities(self, stamps_ns: np.ndarray) -> np.ndarray:
+        """(R, 2) true forward speed [m/s] and turn rate [rad/s] between consecutive lidar
+        poses (at the middle of each pair), read at the header stamps ``stamps_ns`` (R,): what a
+        lidar odometry of this recording should estimate."""
+        poses, t = self.drive.lidar_poses, self.drive.lidar_t
+        d = np.diff(poses, axis=0)
+        forward = np.cos(poses[:-1, 2]) * d[:, 0] + np.sin(poses[:-1, 2]) * d[:, 1]
+        turn = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        mid = (t[:-1] + t[1:]) / 2
+        at = (np.asarray(stamps_ns) - self.cloud_stamp_ns[0]) * 1e-9 + t[0]
+        v, w = forward / np.diff(t), turn / np.diff(t)
+        return np.stack([np.interp(at, mid, v), np.interp(at, mid, w)], axis=1)
+
 
 def _ns(start_ns: int, t: np.ndarray) -> np.ndarray:
     return start_ns + np.rint(np.asarray(t) * 1e9).astype(np.int64)
