@@ -198,3 +198,31 @@ def test_rates_lie_in_unit_interval(gt, gen, x, y, yaw):
         non_traversable(gen, np.array([x, y, yaw]), world, "sidewalk", step=0.2).rate,
     ):
         assert 0.0 <= float(r) <= 1.0
+
+
+def test_iou_region_is_within_15_m_ahead():
+    from mtgnav.metrics import iou_region
+    from mtgnav.world.localgrid import LocalGridConfig
+
+    frame = LocalGridConfig((-10.0, 30.0), (-20.0, 20.0), 1.0).frame
+    region = iou_region(frame)
+    xy = frame.centres()
+    assert region[xy[..., 0] < 0].sum() == 0
+    assert not region[np.hypot(xy[..., 0], xy[..., 1]) > 15.0].any()
+    # half a disc of 15 m in 1 m cells: about pi 15^2 / 2 cells
+    assert abs(region.sum() - math.pi * 15**2 / 2) < 20
+
+
+def test_traversable_iou_counts_a_hand_case():
+    from mtgnav.metrics import pooled_iou, traversable_iou_counts
+
+    pred = np.array([[1, 1, 0], [0, 1, 0]], bool)
+    true = np.array([[1, 0, 0], [0, 1, 1]], bool)
+    region = np.array([[1, 1, 1], [1, 1, 0]], bool)  # the last cell is not counted
+    inter, union = traversable_iou_counts(pred, true, region)
+    assert (inter, union) == (2, 3)
+    # frames pool by cells: (2 + 0) / (3 + 1), not the mean of 2/3 and 0
+    i2, u2 = traversable_iou_counts(~true & region, np.zeros_like(true), region)
+    assert pooled_iou(np.array([inter, 0]), np.array([union, 2])) == pytest.approx(2 / 5)
+    assert (i2, u2) == (0, 2)
+    assert math.isnan(pooled_iou(np.array([0]), np.array([0])))

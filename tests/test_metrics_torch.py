@@ -94,3 +94,14 @@ def test_coverage_and_hausdorff_are_differentiable():
 def test_the_numpy_metrics_do_not_import_torch():
     code = "import sys, mtgnav.metrics, mtgnav.geometry; sys.exit('torch' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
+def test_iou_counts_equal_the_numpy_ones(rng):
+    pred, true = rng.random((4, 10, 12)) < 0.5, rng.random((4, 10, 12)) < 0.4
+    region = rng.random((10, 12)) < 0.7
+    want = metrics.traversable_iou_counts(pred, true, region)
+    got = metrics_torch.traversable_iou_counts(
+        torch.from_numpy(pred), torch.from_numpy(true), torch.from_numpy(region)
+    )
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_array_equal(g.numpy(), w)

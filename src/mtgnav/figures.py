@@ -3,7 +3,8 @@
 Panels are drawn in the robot frame with x (forward) up and y (left) to the left: the true
 local map coloured by class (non-traversable cells darkened), the newest scan's middle rings
 (cyan), the ground truth (gold), the task's field of view out to its horizon, and one
-method's paths; each figure carries a legend, and the y axis (left) is mirrored so that left is
+method's paths (and, dashed, the boundary of what a model with a traversability head predicts
+traversable); each figure carries a legend, and the y axis (left) is mirrored so that left is
 drawn on the left. Confidence uses one [0, 1] colour scale for every method. Matplotlib runs
 without pyplot
 (Agg canvas); PNGs are written atomically.
@@ -26,7 +27,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from mtgnav._io import atomic_path
-from mtgnav.generators.api import generate_for
+from mtgnav.generators.api import TraversabilityGrid, generate_for
 from mtgnav.spec import TaskSpec
 from mtgnav.world.classes import CLASS_COLORS, traversable_lut
 from mtgnav.world.localgrid import LocalGridConfig, crop_classes
@@ -119,8 +120,53 @@ CONFIDENCE_CMAP = ListedColormap(colormaps["cool"](np.linspace(0.4, 1.0, 256)), 
 CONFIDENCE_NORM = Normalize(0.0, 1.0)
 
 
-def _legend(fig: Figure, extra: Sequence[tuple[str, Any]] = ()) -> None:
-    """What the panels' marks mean, once per figure, below the panels."""
+# The predicted grid: light grey (non-traversable) to pale green (traversable) by probability.
+TRAVERSABILITY_CMAP = ListedColormap(
+    np.linspace([0.93, 0.93, 0.93], [0.62, 0.86, 0.58], 256), "traversability"
+)
+
+
+HEAD_CONTOUR = "magenta"  # the predicted traversable boundary over a true map
+
+
+def draw_traversability(ax, grid: TraversabilityGrid, image: bool = True) -> None:
+    """Draw a predicted grid in the robot frame drawn forward up (horizontal axis y, vertical
+    x, as every figure of mtgnav): with ``image`` the probability of traversable ground
+    (``TRAVERSABILITY_CMAP``) under what follows and its 0.5 contour in green; without, only
+    that contour, dashed in ``HEAD_CONTOUR`` (over a true map)."""
+    prob = 1.0 / (1.0 + np.exp(-np.asarray(grid.logits, np.float64)))  # (H, W), rows x
+    xmin, xmax, ymin, ymax = grid.frame.extent
+    if image:
+        ax.imshow(
+            prob,
+            origin="lower",
+            extent=(ymin, ymax, xmin, xmax),
+            cmap=TRAVERSABILITY_CMAP,
+            vmin=0,
+            vmax=1,
+            zorder=0.5,
+        )
+    if prob.min() < 0.5 < prob.max():
+        centres = grid.frame.centres()  # (H, W, 2)
+        ax.contour(
+            centres[..., 1],
+            centres[..., 0],
+            prob,
+            levels=[0.5],
+            colors="tab:green" if image else HEAD_CONTOUR,
+            linewidths=0.8,
+            linestyles="solid" if image else "dashed",
+            zorder=1,
+        )
+
+
+def _legend(
+    fig: Figure,
+    extra: Sequence[tuple[str, Any]] = (),
+    dashed: Sequence[tuple[str, Any]] = (),
+) -> None:
+    """What the panels' marks mean, once per figure, below the panels (``extra``: paths by
+    label and colour; ``dashed``: dashed lines)."""
     handles = [
         Line2D([], [], color="gold", lw=2.5, label="ground truth"),
         Line2D([], [], color="cyan", marker=".", ls="", label="lidar, middle rings"),
@@ -128,6 +174,7 @@ def _legend(fig: Figure, extra: Sequence[tuple[str, Any]] = ()) -> None:
         Line2D([], [], color="white", mec="black", marker="^", ls="", label="robot"),
         Patch(color=CLASS_COLORS[1] / 255.0 * 0.55, label="darker: not traversable"),
         *[Line2D([], [], color=c, lw=1.4, marker="o", ms=2, label=t) for t, c in extra],
+        *[Line2D([], [], color=c, lw=0.8, ls="--", label=t) for t, c in dashed],
     ]
     fig.legend(
         handles=handles,
@@ -149,11 +196,15 @@ def save_bev_figure(
     panels: Sequence[FramePanel],
     methods: dict[str, Sequence[np.ndarray]],
     dpi: int = 110,
+    grids: dict[str, Sequence[TraversabilityGrid | None]] | None = None,
 ) -> None:
     """Grid of panels, one row per frame and one column per method.
 
-    ``methods[name][i]`` holds that method's trajectories (K, T, 2) on ``panels[i]``.
+    ``methods[name][i]`` holds that method's trajectories (K, T, 2) on ``panels[i]``;
+    ``grids[name][i]`` its predicted traversability grid there (a model with a head), drawn
+    as the dashed boundary of what it predicts traversable.
     """
+    grids = grids or {}
     if not panels or not methods:
         raise ValueError("need at least one panel and one method")
     for name, trajs in methods.items():
@@ -169,6 +220,11 @@ def save_bev_figure(
         for j, (name, trajs) in enumerate(methods.items()):
             colors = [palette(k % 10) for k in range(len(trajs[i]))]
             _draw(axes[i, j], panel, np.asarray(trajs[i]), colors, name)
+            head = grids.get(name, [None] * rows)[i]
+            if head is not None:
+                draw_traversability(axes[i, j], head, image=False)
+                axes[i, j].set_xlim(panel.grid.y_range[1], panel.grid.y_range[0])
+                axes[i, j].set_ylim(*panel.grid.x_range)
         if panel.label:
             axes[i, 0].annotate(
                 panel.label,
@@ -181,7 +237,9 @@ def save_bev_figure(
                 fontweight="bold",
             )
     generated = any(len(t) for trajs in methods.values() for t in trajs)  # not `data show`
-    _legend(fig, [("generated path k (one colour each)", palette(0))] if generated else [])
+    extra = [("generated path k (one colour each)", palette(0))] if generated else []
+    heads = any(g is not None for gs in grids.values() for g in gs)
+    _legend(fig, extra, dashed=[("predicted traversable boundary", HEAD_CONTOUR)] if heads else [])
     _save(fig, path, dpi)
 
 
@@ -252,6 +310,7 @@ def render_qualitative(
         os.path.join(out_dir, "bev.png"),
         panels,
         {name: [o.trajectories for o in outs] for name, outs in outputs.items()},
+        grids={name: [o.traversability for o in outs] for name, outs in outputs.items()},
     )
     written = ["bev.png"]
     for name, outs in outputs.items():

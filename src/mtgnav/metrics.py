@@ -141,6 +141,27 @@ def _length_share(w: np.ndarray, bad: np.ndarray) -> np.ndarray:
         return np.where(length > 0, (w * bad).sum(axis=-1) / length, bad.mean(axis=-1))
 
 
+def local_non_traversable_paths(
+    trajs: np.ndarray, field: np.ndarray, grid: GridFrame, step: float = 0.05
+) -> np.ndarray:
+    """Share (..., K) of each path's length, from the robot through its waypoints, on cells of
+    a robot-frame grid where ``field`` is <= 0, or off the grid.
+
+    trajs (..., K, T, 2) robot frame [m]; field (..., H, W) on ``grid`` (a robot-frame
+    GridFrame), one per leading index.
+    """
+    pts, w = _dense(trajs, step, include_origin=True)  # (..., K, M, 2), (..., K, M)
+    field = np.asarray(field)
+    lead = field.shape[:-2]
+    rc = grid.world_to_cell(pts)
+    inside = grid.contains(rc)
+    h, w_cells = grid.shape
+    flat = field.reshape(-1, h, w_cells)
+    b = np.arange(len(flat)).reshape(*lead, 1, 1)
+    value = flat[b, np.clip(rc[..., 0], 0, h - 1), np.clip(rc[..., 1], 0, w_cells - 1)]
+    return _length_share(w, ~inside | (value <= 0))
+
+
 def local_non_traversable(
     trajs: np.ndarray, field: np.ndarray, grid: GridFrame, step: float = 0.05
 ) -> np.ndarray:
@@ -152,14 +173,35 @@ def local_non_traversable(
 
     trajs (B, K, T, 2) robot frame [m]; field (B, H, W) on ``grid`` (a robot-frame GridFrame).
     """
-    pts, w = _dense(trajs, step, include_origin=True)  # (B, K, M, 2), (B, K, M)
-    field = np.asarray(field)
-    rc = grid.world_to_cell(pts)
-    inside = grid.contains(rc)
-    h, w_cells = grid.shape
-    b = np.arange(len(field))[:, None, None]
-    value = field[b, np.clip(rc[..., 0], 0, h - 1), np.clip(rc[..., 1], 0, w_cells - 1)]
-    return _length_share(w, ~inside | (value <= 0)).mean(axis=-1)
+    return local_non_traversable_paths(trajs, field, grid, step).mean(axis=-1)
+
+
+IOU_RADIUS = 15.0  # [m] the traversability head's IoU counts cells this close, ahead
+
+
+def iou_region(grid: GridFrame, radius: float = IOU_RADIUS) -> np.ndarray:
+    """(H, W) bool: cells of a robot-frame grid whose centre lies within ``radius`` [m] of the
+    robot and ahead of it (x >= 0), where the traversability head's IoU is counted."""
+    xy = grid.centres()  # (H, W, 2)
+    return (np.hypot(xy[..., 0], xy[..., 1]) <= radius) & (xy[..., 0] >= 0)
+
+
+def traversable_iou_counts(
+    pred: np.ndarray, target: np.ndarray, region: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(intersection, union) cell counts (...,) of the traversable class within ``region``.
+
+    pred, target: (..., H, W) bool, True = traversable; region (H, W) bool. The IoU of a set of
+    frames is sum(intersection) / sum(union) (every cell weighs the same); NaN with no union.
+    """
+    p, t = np.asarray(pred, bool) & region, np.asarray(target, bool) & region
+    return (p & t).sum(axis=(-2, -1)), (p | t).sum(axis=(-2, -1))
+
+
+def pooled_iou(intersection: np.ndarray, union: np.ndarray) -> float:
+    """sum(intersection) / sum(union) over frames; NaN when the union is empty."""
+    u = float(np.sum(union))
+    return float(np.sum(intersection)) / u if u > 0 else float("nan")
 
 
 class NonTraversable(NamedTuple):

@@ -88,3 +88,15 @@ def local_non_traversable(
     tiny = torch.finfo(w.dtype).tiny
     share = torch.where(length > 0, (w * bad).sum(dim=-1) / length.clamp(min=tiny), bad.mean(-1))
     return share.mean(dim=-1)
+
+
+def traversable_iou_counts(
+    pred: torch.Tensor, target: torch.Tensor, region: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(intersection, union) cell counts (...,) of the traversable class within ``region``;
+    twin of ``mtgnav.metrics.traversable_iou_counts``.
+
+    pred, target: (..., H, W) bool, True = traversable; region (H, W) bool.
+    """
+    p, t = pred.bool() & region, target.bool() & region
+    return (p & t).sum(dim=(-2, -1)), (p | t).sum(dim=(-2, -1))

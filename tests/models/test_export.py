@@ -84,12 +84,34 @@ def test_batch_axis_is_dynamic(tmp_path):
     ex.export_onnx(model, tmp_path / "m.onnx", name="tiny")
     gen = ob.load_onnx_generator(tmp_path / "m.onnx")
     inputs = ex.example_inputs(model, batch=3, seed=5)
-    trajectories, confidence = gen.run(inputs)
+    trajectories, confidence, grid = gen.run(inputs)
     batch = {k: torch.from_numpy(v) for k, v in inputs.items() if k != "noise"}
     ref = model.generate(batch, noise=torch.from_numpy(inputs["noise"]))
     assert trajectories.shape == (3, 4, 12, 2)
+    assert grid.shape == (3, 2, *model.head_grid.shape)
     np.testing.assert_allclose(trajectories, ref.trajectories.numpy(), atol=TOL, rtol=0)
     np.testing.assert_allclose(confidence, ref.confidence.numpy(), atol=TOL, rtol=0)
+    np.testing.assert_allclose(grid, ref.traversability.numpy(), atol=TOL, rtol=0)
+
+
+def test_the_head_is_a_third_output_with_its_grid_in_the_metadata(tmp_path):
+    with_head = tiny_model("mtg")
+    without = tiny_model("mtg", traversability_head=False)
+    ex.export_onnx(with_head, tmp_path / "h.onnx", name="h")
+    ex.export_onnx(without, tmp_path / "n.onnx", name="n")
+    gen_h, gen_n = (
+        ob.load_onnx_generator(tmp_path / "h.onnx"),
+        ob.load_onnx_generator(tmp_path / "n.onnx"),
+    )
+    assert gen_h.info.head_grid == with_head.head_grid and gen_n.info.head_grid is None
+    obs = observation(SENSOR)
+    got = gen_h.generate(obs).traversability
+    want = with_head.generate(observation_to_batch(obs, SENSOR)).traversability[0].numpy()
+    assert got.frame == with_head.head_grid.frame
+    np.testing.assert_allclose(got.logits, want[0], atol=TOL, rtol=0)
+    np.testing.assert_allclose(got.sdf, want[1], atol=TOL, rtol=0)
+    assert gen_n.generate(obs).traversability is None
+    assert len(gen_n.run(ex.example_inputs(without))) == 2
 
 
 def test_file_carries_specs_geometry_and_opset(tmp_path):
@@ -99,7 +121,7 @@ def test_file_carries_specs_geometry_and_opset(tmp_path):
     assert [o.version for o in proto.opset_import if o.domain in ("", "ai.onnx")] == [ex.OPSET]
     assert ex.OPSET == 18
     assert [i.name for i in proto.graph.input] == list(ex.INPUTS)
-    assert [o.name for o in proto.graph.output] == list(ex.OUTPUTS)
+    assert [o.name for o in proto.graph.output] == [*ex.OUTPUTS, ex.HEAD_OUTPUT]
     meta = json.loads({p.key: p.value for p in proto.metadata_props}[ex.METADATA_KEY])
     assert meta["source"] == {"step": 7}
     info = ob.load_onnx_generator(tmp_path / "m.onnx").info

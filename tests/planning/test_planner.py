@@ -174,7 +174,7 @@ def test_plans_report_their_stage_timings():
     obs = box_observation([])
     cloud = Scan(obs.ranges[-1], obs.intensity[-1], obs.geometry).points()
     plan = Planner("straight").plan_clouds([cloud], goal=(10.0, 0.0))
-    stages = {"binning", "history", "model", "safety", "choice", "total"}
+    stages = {"binning", "history", "model", "refine", "safety", "choice", "total"}
     assert set(plan.timings_ms) == stages and set(plan.cpu_ms) == stages
     assert plan.timings_ms["binning"] > 0  # plan_clouds binned the cloud
     parts = sum(v for k, v in plan.timings_ms.items() if k != "total")

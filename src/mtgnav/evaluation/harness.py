@@ -5,6 +5,11 @@ batch size 1, timed around ``generate(obs)`` (its own preprocessing included), a
 metrics (``metrics.evaluate_batch``) are recorded. Results go to ``out_dir`` as
 ``results.json`` (summary and per-frame records), ``per_frame.csv`` and ``table.md`` (the
 paper's Table I columns plus ours), all written atomically.
+
+A generator that predicts a traversability grid (a model with a head) gets a second row,
+``"<name> + refined"``: its paths refined on that grid (``planning.refine``, the planner's
+default), timed as the model plus the refinement; both rows record the head's cell counts
+for its IoU with the true grid (``head_iou``, pooled over frames).
 """
 
 from __future__ import annotations
@@ -35,16 +40,41 @@ from mtgnav.generators.api import (
 from mtgnav.generators.frame import EvalFrame
 from mtgnav.generators.peers import OracleGenerator
 from mtgnav.geometry import pairwise_hausdorff
-from mtgnav.metrics import evaluate_batch
+from mtgnav.metrics import evaluate_batch, iou_region, pooled_iou, traversable_iou_counts
+from mtgnav.planning.refine import RefineConfig, refine_paths
 from mtgnav.planning.safety import collision_share, visible_obstacles
 from mtgnav.spec import SensorSpec, TaskSpec
 from mtgnav.world.classes import CLASS_NAMES
-from mtgnav.world.grid import sample_field
+from mtgnav.world.grid import GridFrame, local_grid_points, sample_field
 
 METRICS = ("non_traversable", "coverage", "diversity", "min_fde", "all_covered")
 
 
 AnyGenerator = TrajectoryGenerator | FrameGenerator
+REFINED = " + refined"  # suffix of the method name of refined paths
+HEAD_SUBSAMPLES = 4  # true signed distance of a head cell: the mean over 4 x 4 points in it
+
+
+def true_head_grid(frame: EvalFrame, grid: GridFrame, sub: int = HEAD_SUBSAMPLES) -> np.ndarray:
+    """(H, W) the world's signed distance [m] averaged over ``sub`` x ``sub`` points of each
+    cell of a robot-frame grid (what the head is trained on: the local grid pooled by its
+    stride); off the map counts as non-traversable (-1 m)."""
+    h, w = grid.shape
+    fine = GridFrame(grid.origin, grid.resolution / sub, (h * sub, w * sub), grid.rows)
+    field = frame.world.signed_distance_field(frame.profile)
+    values = sample_field(frame.world, field, local_grid_points(frame.pose, fine), outside=-1.0)
+    return values.reshape(h, sub, w, sub).mean(axis=(1, 3))
+
+
+def head_counts(frame: EvalFrame, out: Any) -> dict[str, Any]:
+    """The head's traversable-class intersection and union cell counts within 15 m ahead
+    (``metrics.traversable_iou_counts``); empty for a generator without a predicted grid."""
+    head = getattr(out, "traversability", None)
+    if head is None:
+        return {}
+    truth = true_head_grid(frame, head.frame) > 0
+    inter, union = traversable_iou_counts(head.traversable, truth, iou_region(head.frame))
+    return {"head_intersection": int(inter), "head_union": int(union)}
 
 
 def frame_fields(frame: EvalFrame) -> dict[str, Any]:
@@ -114,8 +144,11 @@ def evaluate_frames(
     total: int | None = None,
     sensor: SensorSpec | None = None,
     task: TaskSpec | None = None,
+    refine: RefineConfig | None = None,
 ) -> list[dict[str, Any]]:
-    """Per-frame records of every generator on every frame (one pass over the frames).
+    """Per-frame records of every generator on every frame (one pass over the frames); a
+    generator with a predicted grid also gets refined rows (module docstring; ``refine``:
+    the refinement, default ``RefineConfig()``, ``enabled=False`` for none).
 
     Running time is measured as ``benchmarks/bench_model.py`` does: ``threads`` torch threads
     (1 by default; None leaves torch's setting), and ``warmup`` untimed calls of every
@@ -147,10 +180,13 @@ def evaluate_frames(
             total,
             sensor or SensorSpec(),
             task or TaskSpec(),
+            refine or RefineConfig(),
         )
 
 
-def _timed_records(generators, frames, step, cover_threshold, progress, total, sensor, task):
+def _timed_records(
+    generators, frames, step, cover_threshold, progress, total, sensor, task, refine
+):
     records = []
     bar = tqdm(frames, desc="evaluating", unit="frame", total=total, disable=not progress)
     for frame in bar:
@@ -162,24 +198,34 @@ def _timed_records(generators, frames, step, cover_threshold, progress, total, s
             ms = (time.perf_counter() - t0) * 1e3
             # A frame generator (the oracle) reads the answer: no running time (paper: N/A).
             ms = math.nan if isinstance(gen, FrameGenerator) else ms
-            metrics = frame_metrics(frame, out.trajectories, step, cover_threshold)
-            metrics["visible_obstacle"] = collision_share(
-                out.trajectories, obstacles, task.robot_radius, step
-            )
-            records.append(
-                {"method": gen.name, **info, "time_ms": ms, **metrics, **_confidence(out, frame)}
-            )
+            head = head_counts(frame, out)
+            rows = [(gen.name, out.trajectories, ms)]
+            if head and refine.enabled:
+                t0 = time.perf_counter()
+                grid = out.traversability
+                refined = refine_paths(out.trajectories, grid.sdf, grid.frame, refine)
+                rows.append((gen.name + REFINED, refined, ms + (time.perf_counter() - t0) * 1e3))
+            for name, trajectories, t_ms in rows:
+                metrics = frame_metrics(frame, trajectories, step, cover_threshold)
+                metrics["visible_obstacle"] = collision_share(
+                    trajectories, obstacles, task.robot_radius, step
+                )
+                conf = _confidence(trajectories, out.confidence, frame)
+                records.append({"method": name, **info, "time_ms": t_ms, **metrics, **head, **conf})
     return records
 
 
-def _confidence(out: Any, frame: EvalFrame) -> dict[str, Any]:
+def _confidence(
+    trajectories: np.ndarray, confidence: np.ndarray | None, frame: EvalFrame
+) -> dict[str, Any]:
     """Per-trajectory confidence and error (d_h to the nearest ground-truth path), for the
-    check that low confidence goes with large error; empty without confidence or ground truth."""
-    if out.confidence is None or len(frame.gt_paths) == 0:
+    check that low confidence goes with large error; empty without confidence or ground truth.
+    trajectories (K, T, 2), confidence (K,) or None."""
+    if confidence is None or len(frame.gt_paths) == 0:
         return {"confidence_k": [], "error_k": []}
-    d = pairwise_hausdorff(out.trajectories, frame.gt_paths)  # (K, G)
+    d = pairwise_hausdorff(trajectories, frame.gt_paths)  # (K, G)
     return {
-        "confidence_k": [float(c) for c in out.confidence],
+        "confidence_k": [float(c) for c in confidence],
         "error_k": [float(e) for e in d.min(axis=1)],
     }
 
@@ -203,7 +249,8 @@ def _nanstat(fn: Callable, values: list[float]) -> float:
 def summarise(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per-method summary: frame means of the metrics (skipping undefined frames), running time
     median / p10 / p90 [ms], and the non-traversable length share of each class, pooled over
-    all frames (so long paths weigh more)."""
+    all frames (so long paths weigh more); ``head_iou`` for a generator with a predicted grid:
+    the traversable class's IoU within 15 m ahead, pooled over frames."""
     summary: dict[str, dict[str, Any]] = {}
     for method in dict.fromkeys(r["method"] for r in records):
         rows = [r for r in records if r["method"] == method]
@@ -222,6 +269,11 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         for n in CLASS_NAMES:
             s[f"nt_share_{n}"] = lengths[n] / total if total > 0 else math.nan
         s["confidence_error_spearman"] = confidence_error_correlation(rows)
+        if any("head_union" in r for r in rows):
+            s["head_iou"] = pooled_iou(
+                np.array([r.get("head_intersection", 0) for r in rows]),
+                np.array([r.get("head_union", 0) for r in rows]),
+            )
         summary[method] = s
     return summary
 
@@ -233,11 +285,12 @@ def _fmt(x: float, digits: int) -> str:
 def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
     """The paper's Table I (Method | Non-traversable | Coverage | Diversity | Running time) with
     diversity in metres, plus min FDE, the all-covered share, the road share of the
-    non-traversable length and the share of path length through visible obstacles."""
+    non-traversable length, the share of path length through visible obstacles and the
+    traversability head's IoU."""
     head = (
         "| Method | Non-traversable | Coverage | Diversity [m] | Running time [ms] "
-        "| min FDE [m] | All covered | Road share of NT | Through visible obstacles |\n"
-        "|---|---|---|---|---|---|---|---|---|\n"
+        "| min FDE [m] | All covered | Road share of NT | Through visible obstacles | Head IoU |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for method, s in summary.items():
@@ -257,6 +310,7 @@ def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
             _fmt(s["all_covered"], 3),
             _fmt(s["nt_share_road"], 3),
             _fmt(s.get("visible_obstacle", math.nan), 3),
+            _fmt(s.get("head_iou", math.nan), 3),
         ]
         rows.append("| " + " | ".join(cells) + " |\n")
     note = (
@@ -264,7 +318,9 @@ def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
         "Hausdorff distance over ordered pairs of generated paths, in metres (the paper's "
         '"x1e9" unit is unexplained). The oracle row is the ground truth itself. Through '
         "visible obstacles: share of path length within the robot's radius of a return standing "
-        "more than 0.25 m above the local ground in the frame's scans (mtgnav.planning.safety).\n"
+        "more than 0.25 m above the local ground in the frame's scans (mtgnav.planning.safety). "
+        "Head IoU: the traversability head's IoU of the traversable class within 15 m ahead, "
+        'pooled over frames; "+ refined": the paths refined on its predicted grid.\n'
     )
     return head + "".join(rows) + note
 
@@ -288,7 +344,9 @@ def write_results(
     )
     buf = io.StringIO()
     if records:
-        writer = csv.DictWriter(buf, fieldnames=list(records[0]), lineterminator="\n")
+        # Rows of a model with a head carry its IoU counts: columns are every row's keys.
+        fields = list(dict.fromkeys(k for r in records for k in r))
+        writer = csv.DictWriter(buf, fieldnames=fields, restval="", lineterminator="\n")
         writer.writeheader()
         writer.writerows(
             {k: " ".join(f"{x:.4g}" for x in v) if isinstance(v, list) else v for k, v in r.items()}
@@ -313,6 +371,7 @@ def run_evaluation(
     total: int | None = None,
     task: TaskSpec | None = None,
     sensor: SensorSpec | None = None,
+    refine: RefineConfig | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Evaluate generators (instances or registry names / checkpoint paths) over the frames and
     write the results to ``out_dir``; returns the per-method summary (timing: see
@@ -341,6 +400,7 @@ def run_evaluation(
         total=total,
         sensor=sensor,
         task=task,
+        refine=refine,
     )
     if not records:
         raise EvaluationError("no frames to evaluate")

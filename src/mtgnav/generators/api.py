@@ -19,9 +19,40 @@ import numpy as np
 from mtgnav.errors import MtgnavError
 from mtgnav.sensors.scan import Observation
 from mtgnav.spec import SensorSpec, TaskSpec
+from mtgnav.world.grid import GridFrame
 
 if TYPE_CHECKING:
     from mtgnav.generators.frame import EvalFrame
+
+
+@dataclass
+class TraversabilityGrid:
+    """A generator's prediction of the ground around the robot (a model's traversability head).
+
+    Attributes:
+        logits: (H, W) float32 traversable logit per cell (> 0: traversable).
+        sdf: (H, W) float32 predicted signed distance [m] to non-traversable ground.
+        frame: the robot-frame grid of both (rows forward x, columns left y).
+    """
+
+    logits: np.ndarray
+    sdf: np.ndarray
+    frame: GridFrame
+
+    def __post_init__(self) -> None:
+        for name in ("logits", "sdf"):
+            a = np.asarray(getattr(self, name), dtype=np.float32)
+            if a.shape != tuple(self.frame.shape) or not np.all(np.isfinite(a)):
+                raise ValueError(
+                    f"traversability {name} must be finite with the grid's shape "
+                    f"{tuple(self.frame.shape)}, got {a.shape}"
+                )
+            setattr(self, name, a)
+
+    @property
+    def traversable(self) -> np.ndarray:
+        """(H, W) bool: cells predicted traversable."""
+        return self.logits > 0
 
 
 @dataclass
@@ -32,10 +63,12 @@ class Generated:
         trajectories: (K, T, 2) float32 waypoints [m], robot frame (x forward, y left), origin
             excluded; T = 16 for the paper's setting.
         confidence: optional (K,) float32, higher = more confident.
+        traversability: optional predicted grid of the ground around the robot.
     """
 
     trajectories: np.ndarray
     confidence: np.ndarray | None = None
+    traversability: TraversabilityGrid | None = None
 
     def __post_init__(self) -> None:
         t = np.asarray(self.trajectories, dtype=np.float32)

@@ -11,6 +11,10 @@ share every layer size, the encoder and the decoder; they differ only in the met
 | mtg1   | dlow   | off       | nearest        | mtg       | 5              |
 | mtg    | dlow   | on        | nearest        | mtg       | 5              |
 
+All four have the traversability head (``traversability_head``, loss weight ``LossConfig.head``)
+and per-scan intensity normalisation (``intensity_norm="scan"``); ModelConfig's own defaults
+leave both off, as the checkpoints shipped before them were built.
+
 All four reconstruct by the index-aligned waypoint distance (``nearest``) since the weights of
 release 3: the paper's average-Hausdorff form (``coverage``) capped memorised coverage at 0.77
 against 0.90 (docs/memorisation.md); it stays available as ``loss.reconstruction_mode``.
@@ -77,6 +81,8 @@ def _sizes_within_bounds(cfg: ModelConfig) -> None:
     for name in ("lidar_dim", "velocity_dim", "cond_dim", "latent_dim", "attention_ff"):
         _bounded(name, getattr(cfg, name), MAX_WIDTH)
     _bounded("gru_hidden", cfg.gru_hidden, MAX_WIDTH)
+    _bounded("head_channels", cfg.head_channels, MAX_CHANNELS)
+    _bounded("head_stride", cfg.head_stride, MAX_STRIDE)
     for name in (*HIDDEN_LISTS, "point_channels"):
         widths = getattr(cfg, name)
         _bounded(f"{name} (layers)", len(widths), MAX_LAYERS)
@@ -156,6 +162,19 @@ class ModelConfig:
     # autoregressively, so a step knows where the path already is.
     decoder_input: Literal["constant", "previous"] = "constant"
 
+    # Traversability head: from the condition c, the robot-frame local traversability grid the
+    # traversability loss samples, pooled to cells of ``head_stride`` x ``head_stride`` local
+    # cells (0.8 m for the 0.2 m grid): a traversable logit and the signed distance [m] per
+    # cell (``MTGModel.forward`` -> ``ModelOutput.traversability``). Off (no head, no output)
+    # for the checkpoints shipped before it; on in every preset.
+    traversability_head: bool = False
+    head_stride: int = 4
+    head_channels: int = 16
+    # Intensity as the encoders see it: raw (uint8 / 255), or per scan divided by the mean over
+    # the scan's returns and scaled by 1/4 (clipped to [0, 1]): a lidar's global reflectivity
+    # scale then cancels out.
+    intensity_norm: Literal["none", "scan"] = "none"
+
     # Observation.
     # 'range' is the default for speed: batch-1 generate at 1 CPU thread took about 3.3 ms with
     # it, 4.6 ms with 'bev' and 10 ms with 'points' (benchmarks/bench_model.py).
@@ -209,8 +228,14 @@ class ModelConfig:
                 "attention_heads",
                 "attention_ff",
                 "gru_hidden",
+                "head_stride",
+                "head_channels",
             ),
         )
+        if self.intensity_norm not in ("none", "scan"):
+            raise ConfigError(
+                f"intensity_norm must be 'none' or 'scan', got {self.intensity_norm!r}"
+            )
         for name in HIDDEN_LISTS:
             if getattr(self, name):
                 _positive_ints(self, (name,))
@@ -260,6 +285,11 @@ class LossConfig:
     # w=5 0.410/0.159, w=10 0.367/0.095. 5 halves the non-traversable share at no coverage cost;
     # 10 cuts it further but costs 0.04 coverage.
     traversability: float = 5.0
+    # The traversability head's term (``models.losses.head_loss``): binary cross-entropy of its
+    # traversable logits plus the L1 error of its signed distance (clipped to +-head_sdf_clip)
+    # [m], per head cell. Computed only for a model with a head.
+    head: float = 1.0
+    head_sdf_clip: float = 3.0  # [m]
 
     # Method.
     # coverage: each ground-truth path to its nearest generated path by average Hausdorff
@@ -278,7 +308,7 @@ class LossConfig:
     traversability_samples: int = 4  # points per path segment, the origin's segment included
 
     def __post_init__(self) -> None:
-        for name in ("kl", "reconstruction", "final", "diversity", "traversability"):
+        for name in ("kl", "reconstruction", "final", "diversity", "traversability", "head"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"loss weight {name} must be >= 0, got {getattr(self, name)}")
         if not self.dlow_sigma > 0:
@@ -287,6 +317,8 @@ class LossConfig:
             raise ConfigError(
                 f"traversability_margin must be >= 0, got {self.traversability_margin}"
             )
+        if not self.head_sdf_clip > 0:
+            raise ConfigError(f"head_sdf_clip must be positive [m], got {self.head_sdf_clip}")
         _positive_ints(self, ("traversability_samples",))
 
 
@@ -311,6 +343,7 @@ def tiny_sizes() -> dict[str, object]:
         "decoder_hidden": [16],
         "gru_hidden": 16,
         "output_hidden": [8],
+        "head_channels": 4,
     }
 
 
@@ -346,15 +379,24 @@ def released_sizes() -> ModelConfig:
     )
 
 
+# Shared by the four presets (not method fields): every variant gets the same head and input.
+_SHARED = {"traversability_head": True, "intensity_norm": "scan"}
+
 PRESETS: dict[str, tuple[ModelConfig, LossConfig]] = {
     "cvae": (
-        ModelConfig(latent="sample", attention=False),
+        ModelConfig(latent="sample", attention=False, **_SHARED),
         LossConfig(diversity_mode="none", diversity=0.0, traversability=0.0),
     ),
     "dlow": (
-        ModelConfig(latent="dlow", attention=False),
+        ModelConfig(latent="dlow", attention=False, **_SHARED),
         LossConfig(diversity_mode="dlow", traversability=0.0),
     ),
-    "mtg1": (ModelConfig(latent="dlow", attention=False), LossConfig(diversity_mode="mtg")),
-    "mtg": (ModelConfig(latent="dlow", attention=True), LossConfig(diversity_mode="mtg")),
+    "mtg1": (
+        ModelConfig(latent="dlow", attention=False, **_SHARED),
+        LossConfig(diversity_mode="mtg"),
+    ),
+    "mtg": (
+        ModelConfig(latent="dlow", attention=True, **_SHARED),
+        LossConfig(diversity_mode="mtg"),
+    ),
 }

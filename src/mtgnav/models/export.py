@@ -16,6 +16,8 @@ Graph (opset ``OPSET`` = 18, the dynamo exporter ``torch.onnx.export(..., dynamo
     ->
     trajectories (B, K, T, 2) float32  waypoints [m], robot frame, origin excluded
     confidence   (B, K)       float32  1 / (1 + latent variance)
+    [traversability (B, 2, H', W') float32  a model with a head: traversable logit and signed
+                                            distance [m] per cell of the metadata's head_grid]
 
 B is dynamic. The model file carries, as the JSON value of its metadata property ``"mtgnav"``
 (``onnx_metadata``), what a runtime needs and torch would otherwise supply: format and version,
@@ -59,6 +61,7 @@ FORMAT_VERSION = 2  # 2: the metadata carries weights_sha256
 METADATA_KEY = "mtgnav"
 INPUTS = ("ranges", "intensity", "velocities", "noise")
 OUTPUTS = ("trajectories", "confidence")
+HEAD_OUTPUT = "traversability"  # the third output of a model with a traversability head
 INTENSITY_DIVISOR = 255.0  # graph intensity = uint8 intensity / INTENSITY_DIVISOR
 PARITY_ATOL = 1e-4  # [m] and [-]: the largest ONNX-vs-torch difference an export accepts
 EXPORTABLE_ENCODERS = ("range", "bev")
@@ -94,9 +97,14 @@ class StaticAdaptiveMaxPool2d(nn.Module):
         return torch.cat(rows, -2)
 
 
+def output_names(model: MTGModel) -> tuple[str, ...]:
+    """The graph outputs of ``model``: OUTPUTS, and HEAD_OUTPUT when it has a head."""
+    return OUTPUTS + ((HEAD_OUTPUT,) if model.head is not None else ())
+
+
 class _Graph(nn.Module):
     """The exported function: (ranges, intensity, velocities, noise) -> (trajectories,
-    confidence), i.e. ``MTGModel.forward`` with explicit noise."""
+    confidence[, traversability]), i.e. ``MTGModel.forward`` with explicit noise."""
 
     def __init__(self, model: MTGModel) -> None:
         super().__init__()
@@ -108,10 +116,12 @@ class _Graph(nn.Module):
         intensity: torch.Tensor,
         velocities: torch.Tensor,
         noise: torch.Tensor,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    ) -> tuple[torch.Tensor, ...]:
         batch = {"ranges": ranges, "intensity": intensity, "velocities": velocities}
         out = self.model.forward(batch, sample=False, noise=noise)
-        return out.trajectories, out.confidence
+        if out.traversability is None:
+            return out.trajectories, out.confidence
+        return out.trajectories, out.confidence, out.traversability
 
 
 def example_inputs(model: MTGModel, batch: int = 1, seed: int = 0) -> dict[str, np.ndarray]:
@@ -182,6 +192,11 @@ def onnx_metadata(
     r, w = model.lidar_shape
     geometry = sensor.geometry()
     noise_shape = list(model.latent.noise_shape(1)[1:])
+    outputs: dict[str, list] = {"trajectories": ["B", k, t, 2], "confidence": ["B", k]}
+    head: dict[str, Any] = {}
+    if model.head_grid is not None:
+        outputs[HEAD_OUTPUT] = ["B", 2, *model.head_grid.shape]
+        head = {"head_grid": to_dict(model.head_grid)}
     return {
         "format": FORMAT,
         "version": FORMAT_VERSION,
@@ -193,7 +208,8 @@ def onnx_metadata(
             "velocities": ["B", v, 2],
             "noise": ["B", *noise_shape],
         },
-        "outputs": {"trajectories": ["B", k, t, 2], "confidence": ["B", k]},
+        "outputs": outputs,
+        **head,
         "n_scans": s,
         "n_velocities": v,
         "k": k,
@@ -226,7 +242,9 @@ def require_finite_weights(model: nn.Module, name: str) -> None:
         )
 
 
-def _to_onnx(graph: nn.Module, inputs: dict[str, np.ndarray], opset: int) -> Any:
+def _to_onnx(
+    graph: nn.Module, inputs: dict[str, np.ndarray], opset: int, outputs: tuple[str, ...]
+) -> Any:
     """The ModelProto of ``graph`` traced on ``inputs`` with a dynamic batch axis."""
     args = tuple(torch.from_numpy(inputs[n]) for n in INPUTS)
     batch = torch.export.Dim("batch", min=1, max=4096)
@@ -241,7 +259,7 @@ def _to_onnx(graph: nn.Module, inputs: dict[str, np.ndarray], opset: int) -> Any
                 graph,
                 args,
                 input_names=list(INPUTS),
-                output_names=list(OUTPUTS),
+                output_names=list(outputs),
                 opset_version=opset,
                 dynamo=True,
                 dynamic_shapes=shapes,
@@ -257,16 +275,19 @@ def _to_onnx(graph: nn.Module, inputs: dict[str, np.ndarray], opset: int) -> Any
 
 
 def check_parity(onnx_bytes: bytes, model: MTGModel, inputs: dict[str, np.ndarray]) -> float:
-    """Largest |ONNX - torch| over trajectories and confidence for the same inputs and noise."""
+    """Largest |ONNX - torch| over every output (trajectories, confidence and a head's grid)
+    for the same inputs and noise."""
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
     session = ort.InferenceSession(onnx_bytes, opts, providers=["CPUExecutionProvider"])
-    got = session.run(list(OUTPUTS), inputs)
+    got = session.run(list(output_names(model)), inputs)
     batch = {k: torch.from_numpy(inputs[k]) for k in ("ranges", "intensity", "velocities")}
     ref = model.generate(batch, noise=torch.from_numpy(inputs["noise"]))
-    want = (ref.trajectories.numpy(), ref.confidence.numpy())
+    want = [ref.trajectories.numpy(), ref.confidence.numpy()]
+    if ref.traversability is not None:
+        want.append(ref.traversability.numpy())
     return max(float(np.abs(g - w).max()) for g, w in zip(got, want, strict=True))
 
 
@@ -296,7 +317,7 @@ def export_onnx(
     require_finite_weights(model, name)
     exportable = exportable_copy(model)
     inputs = example_inputs(exportable, batch=2)
-    proto = _to_onnx(_Graph(exportable), inputs, opset)
+    proto = _to_onnx(_Graph(exportable), inputs, opset, output_names(model))
     meta = onnx_metadata(model, name, source=source, opset=opset)
     meta["weights_sha256"] = safe_load.onnx_weights_sha256(proto.graph)
     entry = proto.metadata_props.add()

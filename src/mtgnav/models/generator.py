@@ -13,7 +13,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mtgnav.generators.api import Generated, register_checkpoint_loader, register_generator
+from mtgnav.generators.api import (
+    Generated,
+    TraversabilityGrid,
+    register_checkpoint_loader,
+    register_generator,
+)
 from mtgnav.models.checkpoint import load_model
 from mtgnav.models.model import MTGModel, observation_to_batch
 from mtgnav.sensors.scan import Observation
@@ -25,7 +30,8 @@ SHIPPED_NAMES = ("mtg", "mtg1", "cvae", "dlow")
 
 class LearnedGenerator:
     """A trained ``MTGModel`` behind the generator interface (batch of one, CPU by default);
-    ``task`` and ``sensor`` are the model's."""
+    ``task`` and ``sensor`` are the model's. A model with a traversability head also returns
+    its predicted grid (``Generated.traversability``)."""
 
     def __init__(self, model: MTGModel, name: str, threads: int | None = None):
         self.model = model.eval()
@@ -37,7 +43,13 @@ class LearnedGenerator:
         if self.threads:
             torch.set_num_threads(self.threads)
         out = self.model.generate(observation_to_batch(obs, self.sensor))
-        return Generated(out.trajectories[0].numpy().astype(np.float32), out.confidence[0].numpy())
+        grid = None
+        if out.traversability is not None and self.model.head_grid is not None:
+            head = out.traversability[0].numpy()
+            grid = TraversabilityGrid(head[0], head[1], self.model.head_grid.frame)
+        return Generated(
+            out.trajectories[0].numpy().astype(np.float32), out.confidence[0].numpy(), grid
+        )
 
 
 def load_learned(

@@ -21,7 +21,8 @@ import torch
 import torch.nn.functional as F
 from scipy.optimize import linear_sum_assignment
 
-from mtgnav.metrics_torch import pairwise_hausdorff
+from mtgnav.metrics import iou_region
+from mtgnav.metrics_torch import pairwise_hausdorff, traversable_iou_counts
 from mtgnav.models.config import LossConfig
 from mtgnav.models.model import ModelOutput
 from mtgnav.world.localgrid import LocalGridConfig
@@ -207,13 +208,49 @@ def traversability_loss(
     return F.relu(margin - d).mean()
 
 
+def head_target(sdf: torch.Tensor, shape: tuple[int, int]) -> torch.Tensor:
+    """The local grid's signed distance averaged over each cell of a head grid of ``shape``
+    (the local grid pooled by an integer stride): (B, H, W) -> (B, H', W') [m]."""
+    h, w = sdf.shape[-2:]
+    if h % shape[0] or w % shape[1] or h // shape[0] != w // shape[1]:
+        raise ValueError(f"a {shape} head grid does not pool the {h} x {w} local grid")
+    return F.avg_pool2d(sdf[:, None], h // shape[0])[:, 0]
+
+
+def head_loss(pred: torch.Tensor, sdf: torch.Tensor, clip: float) -> torch.Tensor:
+    """The traversability head's term: per head cell, the binary cross-entropy of the
+    traversable logit against (target distance > 0) plus the L1 error [m] of the signed
+    distance against the target clipped to +-``clip``; the target is ``head_target`` of the
+    local grid.
+
+    pred: (B, 2, H', W') logit and distance; sdf: (B, H, W) signed [m] -> ().
+    """
+    target = head_target(sdf, tuple(pred.shape[-2:]))  # (B, H', W')
+    bce = F.binary_cross_entropy_with_logits(pred[:, 0], (target > 0).to(pred.dtype))
+    l1 = (pred[:, 1] - target.clamp(-clip, clip)).abs().mean()
+    return bce + l1
+
+
+def head_metrics(
+    pred: torch.Tensor, sdf: torch.Tensor, head_grid: LocalGridConfig
+) -> dict[str, torch.Tensor]:
+    """Sums behind the head's IoU over a batch: ``head_intersection`` and ``head_union``, the
+    traversable-class cell counts within 15 m ahead (``metrics.iou_region``) of the predicted
+    (logit > 0) and true (``head_target`` > 0) grids. pred (B, 2, H', W'); sdf (B, H, W)."""
+    target = head_target(sdf.to(pred.dtype), tuple(pred.shape[-2:])) > 0
+    region = torch.as_tensor(iou_region(head_grid.frame), device=pred.device)
+    inter, union = traversable_iou_counts(pred[:, 0] > 0, target, region)
+    return {"head_intersection": inter.sum().double(), "head_union": union.sum().double()}
+
+
 def compute_loss(
     out: ModelOutput, batch: dict[str, torch.Tensor], cfg: LossConfig, grid: LocalGridConfig
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """The total loss and the unweighted value of each computed term (plus "total").
 
     Reads batch["gt_paths"] (B, G, T, 2), batch["gt_mask"] (B, G) and, for the traversability
-    term, batch["dist_field"] (B, H, W), which must be signed (see the module docstring).
+    term and the traversability head's, batch["dist_field"] (B, H, W), which must be signed
+    (see the module docstring).
     """
     gen = out.trajectories  # (B, K, T, 2)
     gt, mask = batch["gt_paths"].to(gen.dtype), batch["gt_mask"].bool()
@@ -247,6 +284,9 @@ def compute_loss(
             gen, sdf, grid, cfg.traversability_margin, cfg.traversability_samples
         )
         terms["traversability"] = (cfg.traversability, value)
+    if cfg.head > 0 and out.traversability is not None:
+        sdf = batch["dist_field"].to(out.traversability.dtype)
+        terms["head"] = (cfg.head, head_loss(out.traversability, sdf, cfg.head_sdf_clip))
     total = sum((w * v for w, v in terms.values()), gen.new_zeros(()))
     logs = {name: float(v.detach()) for name, (_, v) in terms.items()}
     logs["total"] = float(total.detach())

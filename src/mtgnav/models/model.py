@@ -9,6 +9,7 @@ Details"), one class for the four compared methods, built from ``models.parts``.
                                   eps ─ LatentMaps(c) ─ z_k (B,K,L), variance (B,K)
                                                [self-attention over the K latents]
                            TrajectoryDecoder(attended z_k, z_k, c) ─ trajectories (B,K,T,2)
+                           [TraversabilityHead(c) ─ traversability (B,2,H',W')]
 
 Inputs are a batch dict of tensors as made by ``mtgnav.data.dataset.collate`` (only "ranges",
 "intensity" and "velocities" are read) or by ``observation_to_batch`` at inference.
@@ -24,7 +25,13 @@ from torch import nn
 
 from mtgnav.config import ConfigError
 from mtgnav.models.config import ModelConfig
-from mtgnav.models.parts import ENCODERS, LatentMaps, TrajectoryDecoder, mlp
+from mtgnav.models.parts import (
+    ENCODERS,
+    LatentMaps,
+    TrajectoryDecoder,
+    TraversabilityHead,
+    mlp,
+)
 from mtgnav.sensors.scan import Observation, ObservationError
 from mtgnav.spec import SensorSpec, TaskSpec
 from mtgnav.world.localgrid import LocalGridConfig
@@ -42,6 +49,8 @@ class ModelOutput:
         z_k: (B, K, L) the K latents fed to the decoder (before attention).
         variance: (B, K) mean variance of each latent, trace(A_k V A_k^T) / L.
         confidence: (B, K) 1 / (1 + variance) in (0, 1]; higher is more confident.
+        traversability: (B, 2, H', W') the head's traversable logit and signed distance [m]
+            per cell of ``MTGModel.head_grid``, or None for a model without a head.
     """
 
     trajectories: torch.Tensor
@@ -50,6 +59,28 @@ class ModelOutput:
     z_k: torch.Tensor
     variance: torch.Tensor
     confidence: torch.Tensor
+    traversability: torch.Tensor | None = None
+
+
+def head_grid(grid: LocalGridConfig, stride: int) -> LocalGridConfig:
+    """The traversability head's grid: ``grid``'s extent in cells of ``stride`` x ``stride``
+    of its cells; ConfigError when its shape is not a multiple of ``stride``."""
+    h, w = grid.shape
+    if h % stride or w % stride:
+        raise ConfigError(
+            f"the local grid's {h} x {w} cells are not a multiple of head_stride {stride}"
+        )
+    return LocalGridConfig(grid.x_range, grid.y_range, grid.resolution * stride)
+
+
+def normalise_intensity(ranges: torch.Tensor, intensity: torch.Tensor) -> torch.Tensor:
+    """Per-scan intensity normalisation: each scan's intensity over the mean of its returns,
+    divided by 4 and clipped to [0, 1]; 0 where no return. (B, S, R, W) -> (B, S, R, W)."""
+    hit = (ranges > 0).to(intensity.dtype)
+    mean = (intensity * hit).sum((-2, -1), keepdim=True) / hit.sum((-2, -1), keepdim=True).clamp(
+        min=1.0
+    )
+    return (intensity * hit / (4.0 * mean.clamp(min=1e-3))).clamp(0.0, 1.0)
 
 
 class MTGModel(nn.Module):
@@ -62,7 +93,13 @@ class MTGModel(nn.Module):
     per trajectory (stored in the state dict; eps = 0 would give K identical paths).
     """
 
-    def __init__(self, cfg: ModelConfig, sensor: SensorSpec, task: TaskSpec) -> None:
+    def __init__(
+        self,
+        cfg: ModelConfig,
+        sensor: SensorSpec,
+        task: TaskSpec,
+        grid: LocalGridConfig | None = None,
+    ) -> None:
         super().__init__()
         self.cfg, self.sensor, self.task = cfg, sensor, task
         self.lidar_shape = sensor.shape  # (R, W)
@@ -84,6 +121,18 @@ class MTGModel(nn.Module):
             else None
         )
         self.decoder = TrajectoryDecoder(cfg, task.n_waypoints)
+        # The head's grid (None without a head): the training local grid (default: the
+        # LocalGridConfig defaults) pooled by head_stride.
+        self.head_grid = (
+            head_grid(grid or LocalGridConfig(), cfg.head_stride)
+            if cfg.traversability_head
+            else None
+        )
+        self.head = (
+            TraversabilityHead(cfg.cond_dim, self.head_grid.shape, cfg.head_channels)
+            if self.head_grid is not None
+            else None
+        )
         gen = torch.Generator().manual_seed(_NOISE_SEED)
         noise = torch.randn(self.latent.noise_shape(1), generator=gen)
         self.register_buffer("fixed_noise", noise if cfg.latent == "sample" else noise * 0)
@@ -99,6 +148,8 @@ class MTGModel(nn.Module):
             )
         if vel.shape[1:] != (v, 2):
             raise ValueError(f"velocities must be (B, {v}, 2), got {tuple(vel.shape)}")
+        if self.cfg.intensity_norm == "scan":
+            intensity = normalise_intensity(ranges, intensity)
         lidar = self.lidar(ranges, intensity, vel)  # (B, lidar_dim)
         velocity = self.velocity(vel.flatten(1))  # (B, velocity_dim)
         return self.condition(torch.cat([lidar, velocity], 1))  # (B, cond_dim)
@@ -120,7 +171,8 @@ class MTGModel(nn.Module):
         mu, logvar, z_k, variance = self.latent(c, eps)  # (B, L) x2, (B, K, L), (B, K)
         attended = z_k if self.attention is None else self.attention(z_k)  # (B, K, L)
         trajectories = self.decoder(attended, z_k, c)  # (B, K, T, 2)
-        return ModelOutput(trajectories, mu, logvar, z_k, variance, 1.0 / (1.0 + variance))
+        grid = None if self.head is None else self.head(c)  # (B, 2, H', W')
+        return ModelOutput(trajectories, mu, logvar, z_k, variance, 1.0 / (1.0 + variance), grid)
 
     def generate(
         self, batch: dict[str, torch.Tensor], noise: torch.Tensor | None = None
@@ -146,6 +198,7 @@ def make_model(
     The traversability loss samples the local grid's distance field at the waypoints, so the
     grid must contain the origin and the waypoints' reach ahead and to both sides (at most
     ``task.n_waypoints * step_clip`` per axis); behind the robot its border value is used.
+    A traversability head predicts that grid pooled by ``cfg.head_stride``.
     """
     reach = task.n_waypoints * cfg.step_clip
     (x0, x1), (y0, y1) = grid.x_range, grid.y_range
@@ -155,7 +208,7 @@ def make_model(
             f"waypoints' reach of {reach:g} m ahead and sideways "
             f"({task.n_waypoints} steps x {cfg.step_clip} m)"
         )
-    return MTGModel(cfg, sensor, task)
+    return MTGModel(cfg, sensor, task, grid)
 
 
 def observation_to_batch(obs: Observation, sensor: SensorSpec) -> dict[str, torch.Tensor]:

@@ -428,3 +428,31 @@ class TrajectoryDecoder(nn.Module):
             point = point + self._steps(state)  # (B K, 1, 2)
             points.append(point)
         return torch.cat(points, 1).reshape(b, k, t, 2)  # (B, K, T, 2)
+
+
+class TraversabilityHead(nn.Module):
+    """The robot-frame traversability grid from the condition: (B, C) -> (B, 2, H', W').
+
+    Channel 0 is the traversable logit, channel 1 the signed distance [m] to non-traversable
+    ground of each head cell (rows forward x, columns left y, as ``LocalGridConfig``). A linear
+    layer to a (channels, ceil(H'/4), ceil(W'/4)) map, then two stride-2 transposed convs,
+    cropped to (H', W').
+    """
+
+    def __init__(self, cond_dim: int, shape: tuple[int, int], channels: int) -> None:
+        super().__init__()
+        self.shape = shape
+        self.seed = (channels, -(-shape[0] // 4), -(-shape[1] // 4))
+        self.linear = nn.Sequential(
+            nn.Linear(cond_dim, int(np.prod(self.seed))), nn.LeakyReLU(_SLOPE)
+        )
+        self.up = nn.Sequential(
+            nn.ConvTranspose2d(channels, channels, 4, stride=2, padding=1),
+            nn.LeakyReLU(_SLOPE),
+            nn.ConvTranspose2d(channels, 2, 4, stride=2, padding=1),
+        )
+
+    def forward(self, c: torch.Tensor) -> torch.Tensor:
+        x = self.linear(c).reshape(c.shape[0], *self.seed)
+        h, w = self.shape
+        return self.up(x)[:, :, :h, :w]  # (B, 2, H', W')

@@ -28,10 +28,12 @@ from typing import Any
 import numpy as np
 
 from mtgnav import safe_load
+from mtgnav.config import ConfigError, from_dict
 from mtgnav.errors import MtgnavError
-from mtgnav.generators.api import Generated
+from mtgnav.generators.api import Generated, TraversabilityGrid
 from mtgnav.sensors.scan import Observation, ObservationError
 from mtgnav.spec import LidarGeometry, SensorSpec, TaskSpec
+from mtgnav.world.localgrid import LocalGridConfig
 
 FORMAT = "mtgnav-onnx"  # must equal mtgnav.models.export.FORMAT (a test checks)
 FORMAT_VERSIONS = (2,)  # metadata versions this reader understands (1 carried no checksum)
@@ -40,6 +42,7 @@ MAX_NOISE = 1_000_000  # values of one noise input
 METADATA_KEY = "mtgnav"
 INPUTS = ("ranges", "intensity", "velocities", "noise")
 OUTPUTS = ("trajectories", "confidence")
+HEAD_OUTPUT = "traversability"  # must equal mtgnav.models.export.HEAD_OUTPUT
 SHIPPED = Path(__file__).resolve().parent.parent / "assets" / "checkpoints"
 
 
@@ -61,6 +64,7 @@ class OnnxModelInfo:
         noise_shape: per-sample noise shape, (L,) ('dlow') or (K, L) ('sample').
         fixed_noise: (1, *noise_shape) float32, the noise of deterministic generation.
         intensity_divisor: graph intensity = uint8 intensity / this (255).
+        head_grid: the grid of the traversability head's output, or None without a head.
         raw: the whole metadata dict (model config, source checkpoint, versions).
     """
 
@@ -76,6 +80,7 @@ class OnnxModelInfo:
     noise_shape: tuple[int, ...]
     fixed_noise: np.ndarray
     intensity_divisor: float
+    head_grid: LocalGridConfig | None
     raw: dict[str, Any]
 
     @classmethod
@@ -102,6 +107,8 @@ class OnnxModelInfo:
             if not (noise_shape and min(noise_shape) >= 1 and np.prod(noise_shape) <= MAX_NOISE):
                 raise ValueError(f"noise shape {noise_shape} (at most {MAX_NOISE:,} values)")
             fixed = np.asarray(meta["fixed_noise"], np.float32).reshape(1, *noise_shape)
+            head = meta.get("head_grid")
+            head_grid = None if head is None else from_dict(LocalGridConfig, head, "head_grid")
             return cls(
                 name=str(meta["name"]),
                 opset=int(meta["opset"]),
@@ -115,9 +122,10 @@ class OnnxModelInfo:
                 noise_shape=noise_shape,
                 fixed_noise=fixed,
                 intensity_divisor=float(meta["intensity_divisor"]),
+                head_grid=head_grid,
                 raw=meta,
             )
-        except (KeyError, TypeError, ValueError) as e:
+        except (KeyError, TypeError, ValueError, ConfigError) as e:
             raise OnnxBackendError(f"{where}: malformed mtgnav metadata ({e!r})") from e
 
     def check(self, where: str) -> None:
@@ -157,6 +165,10 @@ class OnnxModelInfo:
             "outputs.confidence": (
                 outputs.get("confidence") if isinstance(outputs, dict) else None,
                 ["B", k],
+            ),
+            f"outputs.{HEAD_OUTPUT}": (
+                outputs.get(HEAD_OUTPUT) if isinstance(outputs, dict) else None,
+                None if self.head_grid is None else ["B", 2, *self.head_grid.shape],
             ),
         }
         for key, (found, want) in expected.items():
@@ -218,10 +230,11 @@ class OnnxGenerator:
             raise OnnxBackendError(f"{self.path}: ONNX Runtime cannot load it: {first}") from e
         names = tuple(i.name for i in self.session.get_inputs())
         outputs = tuple(o.name for o in self.session.get_outputs())
-        if names != INPUTS or outputs[: len(OUTPUTS)] != OUTPUTS:
+        self.outputs = OUTPUTS + ((HEAD_OUTPUT,) if self.info.head_grid is not None else ())
+        if names != INPUTS or outputs[: len(self.outputs)] != self.outputs:
             raise OnnxBackendError(
                 f"{self.path}: graph inputs {list(names)} / outputs {list(outputs)}, expected "
-                f"{list(INPUTS)} / {list(OUTPUTS)}"
+                f"{list(INPUTS)} / {list(self.outputs)}"
             )
         self.name = self.info.name
         self.threads = threads
@@ -314,10 +327,10 @@ class OnnxGenerator:
             )
         return info
 
-    def run(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """Run the graph on a batch: (trajectories (B, K, T, 2), confidence (B, K))."""
-        trajectories, confidence = self.session.run(list(OUTPUTS), inputs)
-        return trajectories, confidence
+    def run(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
+        """Run the graph on a batch: (trajectories (B, K, T, 2), confidence (B, K)), and the
+        head's grid (B, 2, H', W') (logit, signed distance [m]) for a model with one."""
+        return tuple(self.session.run(list(self.outputs), inputs))
 
     def generate(
         self,
@@ -325,9 +338,14 @@ class OnnxGenerator:
         noise: np.ndarray | None = None,
         rng: np.random.Generator | None = None,
     ) -> Generated:
-        """K trajectories (K, T, 2) [m] and confidences (K,) for one observation."""
-        trajectories, confidence = self.run(self.inputs(obs, noise, rng))
-        return Generated(trajectories[0], confidence[0])
+        """K trajectories (K, T, 2) [m] and confidences (K,) for one observation, and the
+        predicted traversability grid of a model with a head."""
+        got = self.run(self.inputs(obs, noise, rng))
+        grid = None
+        if self.info.head_grid is not None:
+            head = got[2][0]
+            grid = TraversabilityGrid(head[0], head[1], self.info.head_grid.frame)
+        return Generated(got[0][0], got[1][0], grid)
 
 
 def load_onnx_generator(path: str | os.PathLike, threads: int = 1) -> OnnxGenerator:

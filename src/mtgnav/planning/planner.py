@@ -33,11 +33,13 @@ from mtgnav.errors import MtgnavError
 from mtgnav.generators.api import (
     FrameGenerator,
     TrajectoryGenerator,
+    TraversabilityGrid,
     available_generators,
     make_generator,
 )
 from mtgnav.planning.critics import Critic, PathContext, choose, evaluate, paper_critics
 from mtgnav.planning.history import HistoryConfig, ScanHistory, Sensed, sensed_from_clouds
+from mtgnav.planning.refine import RefineConfig, offwalk_share, refine_paths
 from mtgnav.planning.safety import SafetyCheck, SafetyConfig, truncate_paths
 from mtgnav.sensors.pointcloud import CloudConfig
 from mtgnav.sensors.scan import Observation, ObservationError, describe
@@ -59,6 +61,8 @@ class PlannerConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     cloud: CloudConfig = field(default_factory=CloudConfig)
     history: HistoryConfig = field(default_factory=HistoryConfig)
+    # Paths refined on the generator's predicted grid (planning.refine), when it predicts one.
+    refine: RefineConfig = field(default_factory=RefineConfig)
     truncate_blocked: bool = False  # cut blocked paths at their clear length
     tie_margin: float = 0.5  # last-waypoint distances this close to the nearest are near ties
     behind_deg: float = 90.0  # a goal bearing beyond this is behind the robot
@@ -83,13 +87,18 @@ class Plan:
     Attributes:
         trajectories: (K, T, 2) float32 waypoints [m], robot frame (x forward, y left), origin
             excluded; blocked paths cut at their clear length with ``truncate_blocked``.
-        raw_trajectories: (K, T, 2) float32 as the generator returned them.
+        raw_trajectories: (K, T, 2) float32 as the generator returned them, refined on its
+            predicted grid when it has one and ``PlannerConfig.refine.enabled``.
+        unrefined: (K, T, 2) float32 the generator's paths before refinement (None: none done).
         confidence: (K,) float32 in the generator's scale (higher = more confident), or None
             for generators without one.
         clear_length: (K,) float64 [m] along each path before the robot's disc meets a visible
             obstacle (= path_length when none).
         path_length: (K,) float64 [m] from the robot through the waypoints.
         blocked: (K,) bool, clear_length < path_length.
+        offwalk: (K,) float64 predicted share of each path's length off the walkway (on cells
+            the generator's grid predicts non-traversable), or None without a predicted grid.
+        traversability: the generator's predicted grid, or None.
         status: one of STATUSES (module docstring).
         chosen: index of the chosen path (only with status "ok").
         next_waypoint: (2,) [m] for a local follower (only with status "ok").
@@ -101,7 +110,8 @@ class Plan:
         timings_ms: wall time [ms] of the stages: "binning" (the clouds of this plan: the
             newest scan's, binned when it arrived, in streaming; all of them in
             ``plan_clouds``; 0 for an observation), "history" (the observation assembled and
-            checked), "model", "safety" (obstacles and path check), "choice", and "total"
+            checked), "model", "refine" (refinement and off-walkway shares), "safety"
+            (obstacles and path check), "choice", and "total"
             (binning plus the whole ``plan`` call).
         cpu_ms: the same stages in process CPU time [ms].
     """
@@ -122,6 +132,9 @@ class Plan:
     stamp: float | None = None
     timings_ms: dict[str, float] = field(default_factory=dict)
     cpu_ms: dict[str, float] = field(default_factory=dict)
+    offwalk: np.ndarray | None = None
+    traversability: TraversabilityGrid | None = None
+    unrefined: np.ndarray | None = None
 
     @property
     def chosen_path(self) -> np.ndarray | None:
@@ -145,6 +158,7 @@ class Plan:
                     "clear_length_m": round(float(self.clear_length[k]), 3),
                     "path_length_m": round(float(self.path_length[k]), 3),
                     "blocked": bool(self.blocked[k]),
+                    "offwalk": None if self.offwalk is None else round(float(self.offwalk[k]), 4),
                 }
             )
         return {
@@ -158,6 +172,7 @@ class Plan:
             "low_confidence": self.low_confidence,
             "warnings": list(self.warnings),
             "truncated": bool(not np.array_equal(self.trajectories, self.raw_trajectories)),
+            "refined": self.unrefined is not None,
             "timings_ms": {k: round(float(v), 4) for k, v in self.timings_ms.items()},
             "cpu_ms": {k: round(float(v), 4) for k, v in self.cpu_ms.items()},
             "paths": paths,
@@ -399,14 +414,23 @@ class Planner:
         goal_xy = None if goal is None else _goal(goal)
         clock.lap("history")
         out = self.generator.generate(obs)
-        raw = out.trajectories
+        raw, unrefined, offwalk = out.trajectories, None, None
         clock.lap("model")
+        head = out.traversability
+        if head is not None:
+            if self.config.refine.enabled:
+                unrefined = raw
+                raw = refine_paths(raw, head.sdf, head.frame, self.config.refine)
+            offwalk = offwalk_share(raw, head)
+        clock.lap("refine")
         self._safety.obstacles(obs)
         clear, length = self._safety.clearance(raw, self.task.robot_radius)
         blocked = clear < length - 1e-9
         clock.lap("safety")
         trajs = truncate_paths(raw, clear) if self.config.truncate_blocked else raw.copy()
-        ctx = PathContext(raw, clear, length, target=goal_xy, confidence=out.confidence)
+        ctx = PathContext(
+            raw, clear, length, target=goal_xy, confidence=out.confidence, offwalk=offwalk
+        )
         status, chosen, _, _ = judge_paths(ctx, paper_critics(), self.config, goal_xy)
         nxt = None if chosen is None else next_waypoint(trajs[chosen], self.config.lookahead)
         clock.lap("choice")
@@ -428,6 +452,9 @@ class Planner:
             stamp=sensed.stamp,
             timings_ms=wall_ms,
             cpu_ms=cpu_ms,
+            offwalk=offwalk,
+            traversability=head,
+            unrefined=unrefined,
         )
 
     def plan_clouds(self, clouds: list, velocity=(0.0, 0.0), goal=None) -> Plan:

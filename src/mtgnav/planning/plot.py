@@ -4,7 +4,10 @@ Drawn in the robot frame as ``mtgnav.figures`` draws it: x (forward) up, y (left
 left, metres on both axes. Grey: the newest scan's returns; red: the obstacle returns the
 safety check used; green: clear paths; orange: blocked paths, solid up to their clear length,
 dotted beyond, a cross where the robot's disc meets an obstacle; blue, thick: the chosen path;
-a star: the goal. Matplotlib runs without pyplot (Agg canvas); files are written atomically.
+a star: the goal. Under it all, for a model with a traversability head, its predicted grid:
+green where it predicts traversable ground, light grey where not, and thin grey lines for the
+paths before refinement. Matplotlib runs without pyplot (Agg canvas); files are written
+atomically.
 """
 
 from __future__ import annotations
@@ -15,8 +18,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from mtgnav._io import atomic_path, atomic_write_json, claim_outputs, removed_on_error, writable_dir
+from mtgnav.figures import TRAVERSABILITY_CMAP, draw_traversability
 from mtgnav.planning.planner import Plan, Planner
 from mtgnav.planning.safety import SafetyConfig, truncate_paths, visible_obstacles
 from mtgnav.sensors.scan import Observation
@@ -42,6 +47,12 @@ def plan_figure(
     safety = safety or SafetyConfig()
     fig = Figure(figsize=(9, 7))
     ax = fig.add_subplot()
+    if plan.traversability is not None:
+        draw_traversability(ax, plan.traversability)
+    if plan.unrefined is not None:
+        before = np.concatenate([np.zeros((len(plan.unrefined), 1, 2)), plan.unrefined], axis=1)
+        for k in range(len(before)):
+            ax.plot(*_xy(before[k]), c="0.45", lw=0.8)
     scan = obs.ranges[-1]
     pts = obs.geometry.directions()[scan > 0] * scan[scan > 0, None]  # (N, 3)
     ax.scatter(*_xy(pts[:, :2]), s=0.5, c="0.6", lw=0)
@@ -69,6 +80,13 @@ def plan_figure(
         Line2D([], [], c="tab:blue", lw=3.5, label="chosen path"),
         Line2D([], [], c="gold", mec="k", marker="*", ms=12, ls="none", label="goal"),
     ]
+    if plan.traversability is not None:
+        handles += [
+            Patch(color=TRAVERSABILITY_CMAP(1.0), label="predicted traversable"),
+            Patch(color=TRAVERSABILITY_CMAP(0.0), label="predicted not traversable"),
+        ]
+    if plan.unrefined is not None:
+        handles.append(Line2D([], [], c="0.45", lw=0.8, label="paths before refinement"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     ax.plot(0, 0, marker="^", c="k", ms=9)
     near = pts[np.hypot(pts[:, 0], pts[:, 1]) < 25.0, :2]

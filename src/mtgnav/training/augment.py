@@ -47,12 +47,13 @@ class AugmentConfig:
     enabled: bool = True
     # Intensity scaled by U(lo, hi), clipped to [0, 1] (another lidar's reflectivity scale), and
     # intensity absent (every return gets MISSING_INTENSITY, as the planner gives such clouds).
-    # Off by default: the model tells grass from pavement by reflectivity, and with p 0.5 / 0.1
-    # MTG's validation coverage after 1,500 steps fell from 0.583 to 0.512 and its
-    # non-traversable share rose from 0.101 to 0.175 (docs/data.md, "Sensors as they are").
-    p_intensity_scale: float = 0.0
+    # On since the presets normalise intensity per scan (ModelConfig.intensity_norm): a global
+    # scale then cancels out but for the clipping, and the model learns to plan without
+    # intensity at all. (Without that normalisation, p 0.5 / 0.1 cost MTG 0.07 validation
+    # coverage after 1,500 steps: docs/data.md, "Sensors as they are".)
+    p_intensity_scale: float = 0.5
     intensity_scale: tuple[float, float] = (0.5, 1.5)
-    p_intensity_absent: float = 0.0
+    p_intensity_absent: float = 0.1
     # The lowest 1..low_rings_max rings blanked over an azimuth sector (the robot's body).
     p_low_rings: float = 0.3
     low_rings_max: int = 3

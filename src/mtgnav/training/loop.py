@@ -44,6 +44,7 @@ from mtgnav.errors import MtgnavError
 from mtgnav.metrics_torch import coverage_rate, local_non_traversable
 from mtgnav.models import compute_loss, make_model
 from mtgnav.models.checkpoint import require_specs
+from mtgnav.models.losses import head_metrics
 from mtgnav.spec import spec_mismatch
 from mtgnav.training.augment import augment_batch, augment_seed
 from mtgnav.training.checkpoint import (
@@ -344,6 +345,9 @@ def validate(
     was_training = model.training
     model.eval()
     names = ["coverage", "n_gt_frames", "nontraversable", "n_samples"]
+    head_grid = getattr(model, "head_grid", None)
+    if head_grid is not None:
+        names += ["head_intersection", "head_union"]
     sums = {k: torch.zeros((), dtype=torch.float64) for k in names}
     sums.update({f"loss/{k}": torch.zeros((), dtype=torch.float64) for k in loss_keys})
     with torch.no_grad():
@@ -355,6 +359,8 @@ def validate(
             parts = trajectory_metrics(
                 out.trajectories, batch["gt_paths"], batch["gt_mask"], batch["dist_field"], grid
             )
+            if out.traversability is not None and head_grid is not None:
+                parts.update(head_metrics(out.traversability, batch["dist_field"], head_grid))
             parts.update({f"loss/{k}": torch.tensor(float(v) * n) for k, v in logs.items()})
             parts["n_samples"] = torch.tensor(n)
             for k, v in parts.items():
@@ -366,6 +372,8 @@ def validate(
     metrics = {k[5:]: v / total["n_samples"] for k, v in total.items() if k.startswith("loss/")}
     metrics["coverage"] = total["coverage"] / max(total["n_gt_frames"], 1.0)  # mean per frame
     metrics["nontraversable"] = total["nontraversable"] / total["n_samples"]
+    if head_grid is not None:
+        metrics["head_iou"] = total["head_intersection"] / max(total["head_union"], 1.0)
     return metrics
 
 
