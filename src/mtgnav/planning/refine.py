@@ -21,6 +21,7 @@ the head predicts non-traversable (logit <= 0), for the navigator's traversabili
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from mtgnav.config import ConfigError
 from mtgnav.generators.api import TraversabilityGrid
 from mtgnav.metrics import local_non_traversable_paths
 from mtgnav.world.grid import GridFrame
+
+
+OFFWALK_STEP = 0.1  # [m] path sampling of the off-walkway share (an eighth of a 0.8 m cell)
 
 
 @dataclass(frozen=True)
@@ -87,9 +91,11 @@ def sample_bilinear(
     return value, grad
 
 
+@lru_cache(maxsize=16)
 def densify_matrix(t: int, n: int) -> np.ndarray:
     """(T n, T) the linear map from waypoints to the points of ``models.losses.densify``: point
-    j of segment s sits at w_{s-1} + (j + 1) / n (w_s - w_{s-1}), w_{-1} the origin (0)."""
+    j of segment s sits at w_{s-1} + (j + 1) / n (w_s - w_{s-1}), w_{-1} the origin (0).
+    Cached: treat it as read-only."""
     d = np.zeros((t * n, t))
     frac = np.arange(1, n + 1) / n
     for s in range(t):
@@ -110,12 +116,12 @@ def hinge_energy(
     """
     trajs = np.asarray(trajs, dtype=np.float64)
     d = densify_matrix(trajs.shape[-2], samples)  # (T n, T)
-    pts = np.einsum("mt,...tc->...mc", d, trajs)  # (..., K, T n, 2)
+    pts = d @ trajs  # (..., K, T n, 2)
     value, grad = sample_bilinear(sdf, frame, pts)
     active = value < margin
     energy = np.where(active, margin - value, 0.0).sum(axis=-1) / samples
     g_pts = np.where(active[..., None], -grad, 0.0) / samples  # dE/dp (..., K, T n, 2)
-    return energy, np.einsum("mt,...mc->...tc", d, g_pts)
+    return energy, d.T @ g_pts
 
 
 def refine_paths(
@@ -137,6 +143,7 @@ def refine_paths(
 
 
 def offwalk_share(trajs: np.ndarray, grid: TraversabilityGrid) -> np.ndarray:
-    """(..., K) share of each path's length (from the robot) on cells predicted non-traversable
-    (logit <= 0) or off the predicted grid. trajs (..., K, T, 2) robot frame [m]."""
-    return local_non_traversable_paths(trajs, grid.logits, grid.frame)
+    """(..., K) share of each path's length (from the robot, sampled every ``OFFWALK_STEP``) on
+    cells predicted non-traversable (logit <= 0) or off the predicted grid. trajs (..., K, T, 2)
+    robot frame [m]."""
+    return local_non_traversable_paths(trajs, grid.logits, grid.frame, OFFWALK_STEP)

@@ -299,6 +299,7 @@ class _Log:
                 + [f"train/{k}" for k in keys]
                 + [f"val/{k}" for k in keys]
                 + ["val/coverage", "val/nontraversable"]
+                + (["val/head_iou"] if "head" in keys else [])  # a model with a head
             )
             with named_write(self.path), open(self.path, "w", newline="") as f:
                 csv.DictWriter(f, self.columns, lineterminator="\n").writeheader()
