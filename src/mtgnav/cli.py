@@ -14,9 +14,19 @@ from pathlib import Path
 from mtgnav import __version__
 
 
+def _dotted_keys(data: dict, prefix: str = "") -> set[str]:
+    """Every ``a.b.c`` key path of nested plain data."""
+    keys = set()
+    for k, v in data.items():
+        keys.add(prefix + k)
+        if isinstance(v, dict):
+            keys |= _dotted_keys(v, f"{prefix}{k}.")
+    return keys
+
+
 def _dataset_config(args: argparse.Namespace):
-    from mtgnav.config import apply_overrides, from_dict, load_yaml, to_dict
-    from mtgnav.data.builder import DatasetConfig
+    from mtgnav.config import apply_overrides, from_dict, load_yaml, read_yaml, to_dict
+    from mtgnav.data.builder import DatasetConfig, pin_mount_height
 
     cfg = load_yaml(DatasetConfig, args.config) if args.config else DatasetConfig()
     data = to_dict(cfg)
@@ -25,7 +35,10 @@ def _dataset_config(args: argparse.Namespace):
         data["frames_per_world"] = args.frames_per_world
     if getattr(args, "profile", None):
         data["task"]["profile"] = args.profile
-    return from_dict(DatasetConfig, apply_overrides(data, args.set or []))
+    given = _dotted_keys(read_yaml(args.config)) if args.config else set()
+    given |= {item.split("=", 1)[0].strip() for item in args.set or []}
+    data = pin_mount_height(apply_overrides(data, args.set or []), given)
+    return from_dict(DatasetConfig, data)
 
 
 def cmd_data_synth(args: argparse.Namespace) -> int:
@@ -38,6 +51,26 @@ def cmd_data_synth(args: argparse.Namespace) -> int:
     )
     c = man["counts"]
     print(f"wrote {args.out}: {c['worlds']} worlds, {c['samples']} samples, {c['scans']} scans")
+    return 0
+
+
+def cmd_data_fresh(args: argparse.Namespace) -> int:
+    from mtgnav.data.builder import FRESH_SEEDS, build_dataset, fresh_specs
+
+    args.seed = FRESH_SEEDS[0]  # the manifest's seed; each world has its own (fresh_specs)
+    cfg = _dataset_config(args)
+    man = build_dataset(
+        cfg,
+        fresh_specs(),
+        args.out,
+        args.workers,
+        extra={"benchmark": "fresh", "seeds": list(FRESH_SEEDS)},
+        executor=args.executor,
+        address=args.address,
+        test_only=True,
+    )
+    c = man["counts"]
+    print(f"wrote {args.out}: {c['worlds']} test-only worlds, {c['samples']} samples")
     return 0
 
 
@@ -384,9 +417,10 @@ def build_parser() -> argparse.ArgumentParser:
     data = sub.add_parser("data", help="build, inspect and summarise datasets")
     dsub = data.add_subparsers(dest="data_command", required=True, metavar="SUBCOMMAND")
 
-    def add_build_args(q: argparse.ArgumentParser) -> None:
+    def add_build_args(q: argparse.ArgumentParser, seed: bool = True) -> None:
         q.add_argument("--out", required=True, type=Path, help="dataset folder to write")
-        q.add_argument("--seed", type=int, default=0, help="seed of the whole dataset")
+        if seed:
+            q.add_argument("--seed", type=int, default=0, help="seed of the whole dataset")
         q.add_argument(
             "--frames-per-world",
             type=int,
@@ -435,6 +469,16 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--worlds", type=int, default=50, help="number of worlds (default 50)")
     add_build_args(q)
     q.set_defaults(func=cmd_data_synth)
+
+    q = dsub.add_parser(
+        "fresh",
+        help="build the fresh benchmark (test-only worlds of two seeds nobody tuned on)",
+        description="Build the fresh benchmark: 12 procedural campuses from each of the seeds "
+        "60913 and 81457, never used in development, every world in the test split "
+        "(docs/data.md). Settings as data synth's (--set, --config).",
+    )
+    add_build_args(q, seed=False)
+    q.set_defaults(func=cmd_data_fresh)
 
     q = dsub.add_parser(
         "build",

@@ -8,6 +8,7 @@ they are local processes or Ray tasks on a cluster (``executor="ray"``, ``data/r
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing as mp
 import os
@@ -37,11 +38,12 @@ from mtgnav.groundtruth import GroundTruthConfig, GroundTruthPlanner
 from mtgnav.sensors.lidar import Lidar, LidarConfig
 from mtgnav.simulation.drive import RobotConfig, drive
 from mtgnav.spec import SensorSpec, TaskSpec
+from mtgnav.world.classes import Cls
 from mtgnav.world.grid import SemanticMap, to_robot_frame
 from mtgnav.world.localgrid import LocalGridConfig
 from mtgnav.world.people import Crowd, PeopleConfig
 from mtgnav.world.procedural import CampusConfig, generate_campus
-from mtgnav.world.scene import SceneConfig, build_scene
+from mtgnav.world.scene import Scene, SceneConfig, build_scene
 
 log = logging.getLogger(__name__)
 
@@ -123,11 +125,43 @@ EXECUTORS = ("local", "ray")  # where build_dataset runs the worlds: a process p
 
 # What the ground truth's view rule (``groundtruth.paths.view_mask``) changed, per world.
 _VIEW_STATS = ("view_dropped_paths", "view_changed_frames", "view_emptied_frames")
+# Samples dropped because one of their scans was taken from a pose inside a solid, per world.
+SOLID_STAT = "solid_pose_samples"
+# Map classes whose cells are solid from the ground up (a tree's trunk: see ``solid_poses``).
+SOLID_CLASSES = (Cls.BUILDING, Cls.BUSH, Cls.OBSTACLE)
 
 
 def world_seed(base: int, index: int) -> int:
     """Independent, reproducible seed of world ``index`` of a dataset seeded ``base``."""
     return int(np.random.SeedSequence([base, index]).generate_state(1)[0])
+
+
+def pin_mount_height(data: dict[str, Any], given: set[str]) -> dict[str, Any]:
+    """``data`` (a DatasetConfig as plain data) with the mount height a user gave simulated.
+
+    ``given``: the dotted keys the user set (``--set`` overrides, a config file's keys). A
+    ``sensor.mount_height`` given without ``mount_height_range`` turns the range off, so every
+    world is simulated at that height; given with a range (not null) the two conflict: a
+    ConfigError says so rather than one silently overriding the other.
+    """
+    if "sensor.mount_height" not in given:
+        return data
+    height = data["sensor"]["mount_height"]
+    rng = data.get("mount_height_range")
+    if "mount_height_range" in given and rng is not None:
+        raise ConfigError(
+            f"sensor.mount_height={height} and mount_height_range={list(rng)} conflict: with "
+            "a range each world draws its own height from it. Set mount_height_range=null to "
+            f"simulate {height} m in every world, or give only the range"
+        )
+    if rng is not None:
+        log.info(
+            "sensor.mount_height=%s given: every world is simulated at it (mount_height_range "
+            "%s is off)",
+            height,
+            list(rng),
+        )
+    return data | {"mount_height_range": None}
 
 
 def world_mount_height(cfg: DatasetConfig, seed: int) -> float:
@@ -138,6 +172,20 @@ def world_mount_height(cfg: DatasetConfig, seed: int) -> float:
     lo, hi = cfg.mount_height_range
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x6D6F756E]))
     return float(rng.uniform(lo, hi))
+
+
+def solid_poses(world: SemanticMap, scene: Scene, poses: np.ndarray) -> np.ndarray:
+    """(N,) True where a map-frame pose (N, 3) stands inside a solid: a BUILDING, BUSH or
+    OBSTACLE cell, or a tree's trunk (a TREE cell with a solid column); poses off the map are
+    not inside one. A scan from there sees the inside of the solid (all zeros)."""
+    rc = world.frame.world_to_cell(np.asarray(poses, dtype=np.float64)[:, :2])
+    inside = world.frame.contains(rc)
+    out = np.zeros(len(rc), dtype=bool)
+    r, c = rc[inside, 0], rc[inside, 1]
+    cls = world.classes[r, c]
+    trunk = (cls == Cls.TREE) & (scene.solid_top[r, c] > scene.ground_z[r, c])
+    out[inside] = np.isin(cls, SOLID_CLASSES) | trunk
+    return out
 
 
 def occlusion_share(ranges: np.ndarray, geometry, gt: np.ndarray) -> float:
@@ -183,11 +231,16 @@ def simulate_world(
     dr = drive(drive_map or world, cfg.robot, sensor, task, n_frames, int(seeds[2]))
     planner = GroundTruthPlanner(world, task, cfg.groundtruth)
 
-    frames, paths, unreachable, raw_counts = [], [], 0, []
+    # A sample whose newest or an older scan was taken from inside a solid is dropped.
+    in_solid = solid_poses(world, scene, dr.lidar_poses)
+    frames, paths, unreachable, raw_counts, solid = [], [], 0, [], 0
     view = dict.fromkeys(_VIEW_STATS, 0)
     for i in range(sensor.n_scans - 1, len(dr.lidar_t), cfg.sample_stride):
         if len(frames) == cfg.frames_per_world:
             break
+        if in_solid[i - sensor.n_scans + 1 : i + 1].any():
+            solid += 1
+            continue
         gt = planner.plan(dr.lidar_poses[i])
         view["view_dropped_paths"] += gt.dropped
         view["view_changed_frames"] += int(gt.changed)
@@ -251,7 +304,12 @@ def simulate_world(
         sample_occlusion=np.array(occl, np.float32),
         sample_people=np.array(people, np.int32),
         sample_mount_height=np.full(len(frames), height, np.float32),
-        stats={"unreachable_frames": unreachable, "raw_paths": int(sum(raw_counts)), **view},
+        stats={
+            "unreachable_frames": unreachable,
+            "raw_paths": int(sum(raw_counts)),
+            SOLID_STAT: solid,
+            **view,
+        },
     )
 
 
@@ -328,6 +386,29 @@ def _build_one(
     return entry
 
 
+# NumPy picks its SIMD kernels by CPU when it loads: float32 sin differs in the last bits between
+# its x86-64-v2 and v3 (AVX2) kernels on the development machine, and on AVX-512 (v4) machines
+# float64 sin, cos, exp and log come from other kernels again. A world's drive, scans and ground
+# truth, and so a dataset's id, would depend on the machine. The processes that build worlds
+# load NumPy with only its x86-64-v2 baseline kernels, which every x86-64 machine it runs on has.
+PORTABLE_NUMPY = {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"}
+
+
+@contextlib.contextmanager
+def _environment(values: dict[str, str]):
+    """Set environment variables (for processes started inside), restore them afterwards."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _worker_init() -> None:
     # One process per world: keep each process single-threaded.
     import numba
@@ -344,8 +425,11 @@ def build_dataset(
     progress: bool = True,
     executor: str = "local",
     address: str | None = None,
+    test_only: bool = False,
 ) -> dict[str, Any]:
     """Build (or resume) a dataset of ``specs`` into ``out``; returns the manifest.
+
+    ``test_only``: every world goes to the test split (a benchmark, e.g. ``fresh_specs``).
 
     Shards already finished with the same settings are kept; a folder built with other
     settings is refused rather than mixed. The manifest is written last, atomically.
@@ -383,23 +467,25 @@ def build_dataset(
             for entry in run_on_ray(jobs, address, workers):
                 entries.append(entry)
                 bar.update()
-        elif (processes := max(1, min(workers or os.cpu_count() or 1, len(specs)))) == 1:
-            for job in jobs:
-                entries.append(_build_one(job))
-                bar.update()
         else:
+            processes = max(1, min(workers or os.cpu_count() or 1, len(specs)))
             # spawn, not fork: forking a process whose numba/OpenMP threads already ran can
-            # deadlock.
+            # deadlock. Even one worker is a process of its own, whose NumPy the environment
+            # of PORTABLE_NUMPY sets up (this process's NumPy is already loaded).
             ctx = mp.get_context("spawn")
-            with ctx.Pool(processes, initializer=_worker_init) as pool:
+            with _environment(PORTABLE_NUMPY), ctx.Pool(processes, _worker_init) as pool:
                 for entry in pool.imap_unordered(_build_one, jobs):
                     entries.append(entry)
                     bar.update()
     entries.sort(key=lambda e: e["name"])
     empty = [e["name"] for e in entries if e["n_samples"] == 0]
-    splits = split_worlds([e["name"] for e in entries if e["n_samples"] > 0], cfg.split, cfg.seed)
+    kept = [e["name"] for e in entries if e["n_samples"] > 0]
+    if test_only:
+        splits = {"test": kept, "val": [], "train": []}
+    else:
+        splits = split_worlds(kept, cfg.split, cfg.seed)
     missing = [k for k in ("train", "val", "test") if not splits[k]]
-    if missing:
+    if missing and not test_only:
         log.warning(
             "%s: %d world(s) with samples give no %s split (every split needs its own worlds: "
             "build 3 or more); training without a val split keeps no best checkpoint",
@@ -448,7 +534,7 @@ def make_manifest(
             "unreachable_frames": int(sum(e["stats"]["unreachable_frames"] for e in entries)),
             **{
                 k: int(sum(e["stats"].get(k, 0) for e in entries))
-                for k in ("raw_paths", *_VIEW_STATS)
+                for k in ("raw_paths", SOLID_STAT, *_VIEW_STATS)
             },
             "bytes": int(sum(e["bytes"] for e in entries)),
             "empty_worlds": [e["name"] for e in entries if e["n_samples"] == 0],
@@ -525,6 +611,25 @@ def synth_specs(n_worlds: int, seed: int) -> list[WorldSpec]:
     if n_worlds > MAX_WORLDS:
         raise ConfigError(f"--worlds {n_worlds:,} exceeds the bound {MAX_WORLDS:,}")
     return [WorldSpec(f"campus-{i:04d}", world_seed(seed, i)) for i in range(n_worlds)]
+
+
+# The fresh benchmark: test-only worlds from two seeds that no development run, test, benchmark
+# or document used before it (docs/data.md), built by ``mtgnav data fresh``. Nothing may be tuned
+# on it; a new benchmark takes new seeds.
+FRESH_SEEDS = (60913, 81457)
+FRESH_WORLDS_PER_SEED = 12
+
+
+def fresh_specs(seeds: tuple[int, ...] = FRESH_SEEDS, per_seed: int = FRESH_WORLDS_PER_SEED):
+    """Specs of the fresh benchmark's worlds: ``per_seed`` campuses of each seed, named
+    ``fresh<seed>-<i>``, seeded as ``data synth --seed <seed>`` seeds its first worlds."""
+    if per_seed < 1:
+        raise ConfigError(f"fresh benchmark: per_seed {per_seed} must be >= 1")
+    return [
+        WorldSpec(f"fresh{seed}-{i:02d}", world_seed(seed, i))
+        for seed in seeds
+        for i in range(per_seed)
+    ]
 
 
 AREA_MARGIN = 5.0  # [m] added to the task's horizon for the guard bands between areas

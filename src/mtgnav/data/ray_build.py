@@ -154,7 +154,11 @@ def run_on_ray(
     ray = import_ray()
     started = _connect(ray, address, workers)
     try:
-        task = ray.remote(num_cpus=1)(_ray_world)
+        from mtgnav.data.builder import PORTABLE_NUMPY
+
+        # Workers started with the builder's NumPy environment, as the local pool's are.
+        env = {"env_vars": PORTABLE_NUMPY}
+        task = ray.remote(num_cpus=1, runtime_env=env)(_ray_world)
         maps = _shipped_maps(ray, [job[0] for job in jobs])
         out = Path(jobs[0][2]) if jobs else Path(".")
         todo = list(reversed(jobs))

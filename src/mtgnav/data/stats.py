@@ -39,6 +39,8 @@ def dataset_stats(root: str | Path) -> dict[str, Any]:
     counts = man["counts"]
     out["samples"] = counts["samples"]
     out["unreachable_frames_excluded"] = counts["unreachable_frames"]
+    # Built before the builder dropped them: unknown (None), not zero.
+    out["solid_pose_samples_dropped"] = counts.get("solid_pose_samples")
     out["bytes_per_sample"] = counts["bytes"] / max(counts["samples"], 1)
     if "view_dropped_paths" in counts:  # built with the ground truth's view rule
         planned = counts["samples"] + counts["unreachable_frames"]
@@ -58,7 +60,12 @@ def format_stats(st: dict[str, Any]) -> str:
     lines = [
         f"dataset {st['id']}: {st['worlds']} worlds, {st['samples']} samples, "
         f"{st['bytes_per_sample'] / 1000:.1f} kB per sample, "
-        f"{st['unreachable_frames_excluded']} frames without a reachable target excluded",
+        f"{st['unreachable_frames_excluded']} frames without a reachable target excluded, "
+        + (
+            f"{st['solid_pose_samples_dropped']} samples dropped for a pose inside a solid"
+            if st.get("solid_pose_samples_dropped") is not None
+            else "poses inside solids not counted (built before this check)"
+        ),
         f"{'split':<6} {'worlds':>6} {'samples':>8} {'paths/sample':>12} "
         f"{'occluded':>9} {'people':>7}  paths-per-sample histogram",
     ]

@@ -18,7 +18,10 @@ from mtgnav.sensors.scan import Scan
 from mtgnav.spec import SensorSpec
 from mtgnav.world.scene import Scene
 
-_BIG = 1e30  # "no hit" distance; fastmath assumes no infinities
+_BIG = 1e30  # "no hit" distance
+# No kernel here is compiled with fastmath: it lets LLVM fuse and reorder float operations as the
+# host CPU allows, so the same scan could differ in its last bits from one machine to another (and a
+# dataset's id with it). Each column is traced on its own, so the thread count changes nothing.
 
 
 @dataclass
@@ -164,7 +167,7 @@ def _finish(dist, refl, cosi, noise, drop, inten_noise, limits, gains, ranges, i
             intensity[i, j] = np.uint8(min(max(inten, 1.0), 255.0)) if keep else np.uint8(0)
 
 
-@njit(parallel=True, cache=True, fastmath=True)
+@njit(parallel=True, cache=True)
 def _cast(layers, blocks, grid, sensor, beams, max_range, cyl, cyl_refl, dist, refl, cosi):
     """Raycast every column (prange); fills dist (range [m], 0 if none), refl and cosi (R, W).
 
@@ -203,7 +206,7 @@ def _cast(layers, blocks, grid, sensor, beams, max_range, cyl, cyl_refl, dist, r
                 cosi[i, j] = 1.0
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits, done):
     """Walk one column's horizontal line (unit (cx, cy)) through the grid, coarse blocks first.
 
@@ -378,7 +381,7 @@ def _trace(layers, blocks, grid, sensor, cx, cy, rings, s_lim, hits, done):
             return  # every unfinished ring now climbs above the highest surface
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def _block_may_hit(tan_el, done, lo, sz, s0, s1, limits):
     """Whether an unfinished ring can hit a block it crosses over horizontal distances [s0, s1].
 
@@ -404,7 +407,7 @@ def _block_may_hit(tan_el, done, lo, sz, s0, s1, limits):
     return False
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def _hit_cylinders(cyl, cyl_refl, sensor, cx, cy, rings, hits):
     """Replace each ring's hit by the nearest hit on the cylinders (P, 5) when that is nearer."""
     sx, sy, sz = sensor

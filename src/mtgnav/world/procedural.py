@@ -212,7 +212,14 @@ def rectangle_polygon(centre: np.ndarray, size: tuple[float, float], angle: floa
     hx, hy = size[0] / 2, size[1] / 2
     local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
     c, s = math.cos(angle), math.sin(angle)
-    return np.asarray(centre, dtype=np.float64) + local @ np.array([[c, s], [-s, c]])
+    return np.asarray(centre, dtype=np.float64) + _turn(local, c, s)
+
+
+def _turn(local: np.ndarray, c: float, s: float) -> np.ndarray:
+    """Points (N, 2) turned by the angle of cosine ``c`` and sine ``s``, written out rather than
+    a matrix product: BLAS may fuse or reorder it by CPU, and the map must not depend on that."""
+    x, y = local[:, 0], local[:, 1]
+    return np.stack([x * c - y * s, x * s + y * c], axis=-1)
 
 
 def _inset(px: np.ndarray, d: float) -> np.ndarray:
@@ -790,7 +797,7 @@ class _Campus:
             wobble = 1.0 + 0.08 * np.sin(3 * t + rng.uniform(0, 2 * math.pi))
             local = np.stack([a * np.cos(t), b * np.sin(t)], axis=-1) * wobble[:, None]
             c, s = math.cos(angle), math.sin(angle)
-            self.pond_poly = box.centre + local @ np.array([[c, s], [-s, c]])
+            self.pond_poly = box.centre + _turn(local, c, s)
             self._occupy([box], 1.0)
             return
 

@@ -9,7 +9,7 @@ skip empty space. People are not part of the scene: the lidar takes them as cyli
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 from scipy import ndimage
@@ -19,6 +19,9 @@ from mtgnav.world.classes import NUM_CLASSES, Cls
 from mtgnav.world.grid import GridFrame, SemanticMap
 
 _EIGHT = np.ones((3, 3), dtype=bool)
+# Tags of the per-world generators of the materials and of the grass.
+_MATERIALS = 0x6D617465
+_GRASS = 0x67726173
 
 
 @dataclass
@@ -27,7 +30,14 @@ class SceneConfig:
 
     ``(lo, hi)`` height pairs are uniform ranges drawn once per building, bush or tree.
     ``refl_*`` pairs are (mean, std) of the reflectivity; the std is per cell, except for
-    buildings, whose walls get one value per building.
+    buildings, whose walls get one value per building. Each world scales every material's
+    (mean, std) by its own factor exp(N(0, ``refl_world_spread``)): one concrete is brighter
+    than another, so no intensity value names a material across worlds.
+
+    Grass (GRASS cells) is no flat plane: its surface sits ``grass_height`` above the ground
+    with a per-cell std of ``grass_roughness``, and a share ``blade_density`` of its cells holds
+    a tuft of taller blades (a solid column of ``blade_height`` above that surface, reflecting
+    like foliage), kept below the navigation benchmark's 0.25 m collision height.
     """
 
     building_height: tuple[float, float] = (6.0, 20.0)
@@ -35,6 +45,11 @@ class SceneConfig:
     obstacle_height: tuple[float, float] = (0.5, 1.8)  # street furniture, fences, columns
     bush_roughness: float = 0.08  # per-cell std of the bush top [m]
     curb_height: float = 0.12
+    grass_height: float = 0.04  # [m] mean height of the lawn surface above the ground
+    grass_roughness: float = 0.02  # [m] per-cell std of the lawn surface
+    blade_density: float = 0.01  # share of grass cells with a tuft of taller blades
+    blade_height: tuple[float, float] = (0.06, 0.2)  # [m] above the lawn surface, uniform
+    refl_world_spread: float = 0.2  # std of the log of each material's per-world scale
     canopy_bottom: tuple[float, float] = (2.0, 3.5)
     canopy_top: tuple[float, float] = (5.0, 9.0)
     canopy_margin: tuple[float, float] = (1.5, 3.0)  # crown reach beyond the TREE cells [m]
@@ -76,10 +91,23 @@ class SceneConfig:
                 f"canopy_top {self.canopy_top} must lie at least canopy_min_thickness "
                 f"({self.canopy_min_thickness} m) above canopy_bottom {self.canopy_bottom}"
             )
-        for name in ("bush_roughness", "curb_height", "canopy_min_thickness", "trunk_radius"):
+        for name in (
+            "bush_roughness",
+            "curb_height",
+            "canopy_min_thickness",
+            "trunk_radius",
+            "grass_height",
+            "grass_roughness",
+            "refl_world_spread",
+        ):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name} must be finite and >= 0, got {v}")
+        if not (0 <= self.blade_density <= 1):
+            raise ConfigError(f"blade_density must lie in [0, 1], got {self.blade_density}")
+        lo, hi = self.blade_height
+        if not (0 <= lo <= hi < 10):
+            raise ConfigError(f"blade_height must be a range 0 <= lo <= hi [m], got {(lo, hi)}")
         if not (0 <= self.trunk_top_frac <= 1):
             raise ConfigError(f"trunk_top_frac must lie in [0, 1], got {self.trunk_top_frac}")
         if not (self.tree_spacing > 0):
@@ -108,6 +136,20 @@ class SceneConfig:
             Cls.OBSTACLE: self.refl_sidewalk,
         }
         return np.array([by_class[Cls(i)] for i in range(NUM_CLASSES)], dtype=np.float64)
+
+    def for_world(self, rng: np.random.Generator) -> SceneConfig:
+        """This config with every material's reflectivity (mean, std) scaled by a factor of its
+        own, exp(N(0, ``refl_world_spread``)), drawn from ``rng`` in field order."""
+        if self.refl_world_spread == 0:
+            return self
+        scaled = {}
+        for f in fields(self):
+            if f.name.startswith("refl_") and f.name != "refl_world_spread":
+                v = np.atleast_1d(np.asarray(getattr(self, f.name), dtype=np.float64))
+                k = float(np.exp(rng.normal(0.0, self.refl_world_spread)))
+                mean, *std = (min(float(x) * k, 255.0) for x in v)
+                scaled[f.name] = (mean, *std) if std else mean
+        return replace(self, **scaled)
 
 
 @dataclass
@@ -215,10 +257,13 @@ def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -
     component plus per-cell roughness. Obstacles (street furniture, fences, columns): one height
     and reflectivity per OBSTACLE component. Trees: one tree per peak of the distance-to-edge of the
     TREE cells (a disc gives one, at its centre), each with a trunk column and a dome-shaped
-    crown reaching ``canopy_margin`` beyond its TREE cells. Curbs raise the ground.
+    crown reaching ``canopy_margin`` beyond its TREE cells. Curbs raise the ground; grass is a
+    rough surface with sparse tufts of blades. The world's materials and its grass are drawn by
+    generators of their own (seeded from ``seed``), so the other draws stay as they were.
     """
     cfg = cfg or SceneConfig()
     rng = np.random.default_rng(seed)
+    cfg = cfg.for_world(np.random.default_rng(np.random.SeedSequence([int(seed), _MATERIALS])))
     c = m.classes
     shape = c.shape
     ground_z = np.where(c == Cls.CURB, cfg.curb_height, 0.0).astype(np.float32)
@@ -226,6 +271,8 @@ def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -
     ground_refl = _refl(rng, gr[..., 0], gr[..., 1])
     solid_top = ground_z.copy()
     solid_refl = np.zeros(shape, dtype=np.float64)
+    grass_rng = np.random.default_rng(np.random.SeedSequence([int(seed), _GRASS]))
+    _add_grass(c == Cls.GRASS, cfg, grass_rng, ground_z, solid_top, solid_refl)
 
     _raise_solids(
         c == Cls.BUILDING,
@@ -276,6 +323,21 @@ def build_scene(m: SemanticMap, cfg: SceneConfig | None = None, seed: int = 0) -
         block=cfg.block,
         person_refl=cfg.refl_person,
     )
+
+
+def _add_grass(grass, cfg, rng, ground_z, solid_top, solid_refl) -> None:
+    """Raise the (H, W) GRASS cells into a rough lawn surface (in ground_z) and give a share
+    ``blade_density`` of them a tuft of blades (a thin solid column) in place."""
+    n = int(grass.sum())
+    if n == 0:
+        return
+    surface = np.maximum(rng.normal(cfg.grass_height, cfg.grass_roughness, n), 0.0)
+    ground_z[grass] += surface.astype(np.float32)
+    solid_top[grass] = ground_z[grass]
+    tuft = grass & (rng.random(grass.shape) < cfg.blade_density)
+    k = int(tuft.sum())
+    solid_top[tuft] = ground_z[tuft] + rng.uniform(*cfg.blade_height, k)
+    solid_refl[tuft] = _refl(rng, *cfg.refl_foliage, k)
 
 
 def _raise_solids(mask, height_range, refl_stats, rng, ground_z, solid_top, solid_refl) -> None:
