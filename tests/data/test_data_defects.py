@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import mtgnav.data.builder as builder
-from mtgnav.config import ConfigError, to_dict
+from mtgnav.config import ConfigError, from_dict, to_dict
 from mtgnav.data.builder import (
     PORTABLE_NUMPY,
     build_dataset,
@@ -90,8 +90,9 @@ def _cli(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedP
 
 
 def test_set_mount_height_is_the_height_of_the_simulated_lidar(tmp_path):
-    """On the scans, not the metadata: the lowest ring (-15 deg) meets flat ground at
-    h / sin(15 deg), so the median of range * sin(15 deg) over its returns is the height."""
+    """On the scans, not the metadata: each return of the lowest ring (-15 deg) at range r lies
+    r * sin(15 deg) below the sensor, on the scene's surface at its point; so the sensor stands
+    at surface + r * sin(15 deg), the mount height above the ground under the robot."""
     out = tmp_path / "ds"
     p = _cli("data", "synth", "--out", str(out), "--worlds", "1", "--frames-per-world", "8",
              "--seed", "11", "--workers", "1", "--set", "sensor.mount_height=0.9",
@@ -99,10 +100,24 @@ def test_set_mount_height_is_the_height_of_the_simulated_lidar(tmp_path):
     assert p.returncode == 0, p.stderr
     man = read_manifest(out)
     shard = read_shard(out / man["worlds"][0]["file"])
-    lowest = shard.ranges(np.arange(len(shard.scan_pose)))[:, 0, :]
-    ground = lowest[lowest > 0] * np.sin(np.deg2rad(15.0))
-    # Ground is flat at 0 under sidewalks (curbs, lawns and objects are a minority of returns).
-    assert np.median(ground) == pytest.approx(0.9, abs=0.02)
+    cfg = from_dict(builder.DatasetConfig, man["settings"])
+    seeds = np.random.default_rng(man["worlds"][0]["seed"]).integers(0, 2**31 - 1, size=4)
+    scene = build_scene(shard.world, cfg.scene, int(seeds[1]))  # as simulate_world draws it
+    geo = cfg.sensor.geometry()
+    el = geo.elevations[0]
+    heights = []
+    for k, pose in enumerate(shard.scan_pose):
+        r = shard.ranges(np.array([k]))[0, 0].astype(np.float64)
+        hit = r > 0
+        az = geo.azimuths[hit] + pose[2]
+        s = r[hit] * np.cos(el)
+        xy = pose[:2] + np.stack([s * np.cos(az), s * np.sin(az)], axis=-1)
+        rc = shard.world.frame.world_to_cell(xy)
+        ok = shard.world.frame.contains(rc)
+        surface = scene.top[rc[ok, 0], rc[ok, 1]]
+        sensor_z = surface - r[hit][ok] * np.sin(el)
+        heights.append(sensor_z - scene.ground_at(pose[:2]))
+    assert np.median(np.concatenate(heights)) == pytest.approx(0.9, abs=0.01)
     assert np.all(shard.sample_mount_height == np.float32(0.9))
 
 
@@ -158,10 +173,12 @@ def test_scans_are_the_same_bytes_with_one_or_two_raycaster_threads():
 
 def test_build_workers_load_numpy_without_the_machine_dependent_kernels():
     """The environment the build's processes start with switches NumPy's dispatch to its
-    x86-64-v2 baseline kernels: a process started with it reports no v3 / v4 kernels."""
+    x86-64-v2 baseline kernels: a process started with it enables none of its other targets."""
     env = os.environ | PORTABLE_NUMPY
-    code = "import json, numpy._core._multiarray_umath as u; print(json.dumps(u.__cpu_features__))"
+    code = (
+        "import json, numpy._core._multiarray_umath as u; "
+        "print(json.dumps([u.__cpu_features__[k] for k in u.__cpu_dispatch__]))"
+    )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert p.returncode == 0, p.stderr
-    features = json.loads(p.stdout)
-    assert not any(features[k] for k in ("AVX2", "FMA3", "AVX512F", "AVX512_SKX"))
+    assert not any(json.loads(p.stdout))

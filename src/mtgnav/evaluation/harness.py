@@ -26,6 +26,7 @@ from tqdm import tqdm
 
 from mtgnav._io import atomic_write_json, atomic_write_text
 from mtgnav.errors import MtgnavError
+from mtgnav.evaluation.bootstrap import N_RESAMPLES, world_intervals
 from mtgnav.generators.api import (
     FrameGenerator,
     TrajectoryGenerator,
@@ -270,22 +271,32 @@ def markdown_table(summary: dict[str, dict[str, Any]]) -> str:
 
 
 def write_results(
-    out_dir: str | os.PathLike, records: list[dict[str, Any]], summary: dict[str, Any]
+    out_dir: str | os.PathLike,
+    records: list[dict[str, Any]],
+    summary: dict[str, Any],
+    intervals: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Path]:
-    """Write results.json, per_frame.csv and table.md atomically; returns their paths."""
+    """Write results.json, per_frame.csv and table.md atomically; returns their paths.
+    ``intervals`` (``world_intervals``) go to results.json's ``intervals``."""
     out = Path(out_dir)
     paths = {"json": out / "results.json", "csv": out / "per_frame.csv", "md": out / "table.md"}
 
     def clean(x: Any) -> Any:  # strict JSON has no NaN
+        if isinstance(x, list):
+            return [clean(v) for v in x]
         return None if isinstance(x, float) and not math.isfinite(x) else x
 
-    atomic_write_json(
-        paths["json"],
-        {
-            "summary": {m: {k: clean(v) for k, v in s.items()} for m, s in summary.items()},
-            "frames": [{k: clean(v) for k, v in r.items()} for r in records],
-        },
-    )
+    body = {
+        "summary": {m: {k: clean(v) for k, v in s.items()} for m, s in summary.items()},
+        "frames": [{k: clean(v) for k, v in r.items()} for r in records],
+    }
+    if intervals is not None:
+        body["intervals"] = {
+            "method": "world-cluster percentile bootstrap, 95%, "
+            f"{N_RESAMPLES} resamples of the worlds (seed 0)",
+            **{m: {k: clean(v) for k, v in iv.items()} for m, iv in intervals.items()},
+        }
+    atomic_write_json(paths["json"], body)
     buf = io.StringIO()
     if records:
         writer = csv.DictWriter(buf, fieldnames=list(records[0]), lineterminator="\n")
@@ -345,5 +356,5 @@ def run_evaluation(
     if not records:
         raise EvaluationError("no frames to evaluate")
     summary = summarise(records)
-    write_results(out_dir, records, summary)
+    write_results(out_dir, records, summary, world_intervals(records))
     return summary

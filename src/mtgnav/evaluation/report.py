@@ -20,6 +20,7 @@ import numpy as np
 import mtgnav
 from mtgnav._io import atomic_write_text, removed_on_error, writable_dir
 from mtgnav.config import ConfigError
+from mtgnav.evaluation.bootstrap import N_RESAMPLES
 from mtgnav.evaluation.harness import markdown_table, run_evaluation
 from mtgnav.figures import choose_frames, render_qualitative
 from mtgnav.generators.api import make_labelled_generators
@@ -58,13 +59,36 @@ def _class_table(summary: dict[str, dict[str, Any]]) -> str:
     return head + "\n".join(rows) + "\n"
 
 
+def _interval_table(intervals: dict[str, Any]) -> str:
+    """Table I's metrics as 95% world-cluster bootstrap intervals, one row per method."""
+
+    def cell(v: list[float | None], digits: int) -> str:
+        lo, hi = v
+        return "N/A" if lo is None or hi is None else f"{lo:.{digits}f}-{hi:.{digits}f}"
+
+    head = (
+        "| Method | Worlds | Non-traversable | Coverage | Diversity [m] | Running time [ms] "
+        "| min FDE [m] | All covered |\n|---|---|---|---|---|---|---|---|\n"
+    )
+    rows = [
+        f"| {m} | {iv['worlds']} | {cell(iv['non_traversable'], 3)} | {cell(iv['coverage'], 3)} "
+        f"| {cell(iv['diversity'], 2)} | {cell(iv['time_ms_median'], 1)} "
+        f"| {cell(iv['min_fde'], 2)} | {cell(iv['all_covered'], 3)} |\n"
+        for m, iv in intervals.items()
+        if isinstance(iv, dict)
+    ]
+    return head + "".join(rows)
+
+
 def write_report(
     out_dir: str | Path,
     summary: dict[str, dict[str, Any]],
     settings: dict[str, Any],
     figures: list[str],
+    intervals: dict[str, Any] | None = None,
 ) -> Path:
-    """Write ``report.md`` (Markdown + PNGs beside it); returns its path."""
+    """Write ``report.md`` (Markdown + PNGs beside it); returns its path. ``intervals``: the
+    ``intervals`` of results.json (a 95% interval table follows Table I)."""
     out = Path(out_dir)
     conf = {
         m: s["confidence_error_spearman"]
@@ -87,6 +111,18 @@ def write_report(
         "All covered: share of frames where every ground-truth path has a generated path "
         "within 1 m d_h.",
         "",
+    ]
+    if intervals:
+        lines += [
+            "## 95% intervals (world-cluster bootstrap)",
+            "",
+            _interval_table(intervals),
+            f"Each metric recomputed on {N_RESAMPLES} resamples of the worlds (with "
+            "replacement, each world with all its frames: frames of one world are not "
+            "independent); the central 95% of those values. One world gives no spread.",
+            "",
+        ]
+    lines += [
         "## Where non-traversable length falls (share per class)",
         "",
         _class_table(summary),
@@ -196,7 +232,8 @@ def evaluate_dataset(
             sensor=sensor,
         )
 
-        records = json.loads((out / "results.json").read_text())["frames"]
+        results = json.loads((out / "results.json").read_text())
+        records = results["frames"]
         chosen = choose_frames(records, n=n_figure_frames)
         ids = list(dict.fromkeys(fid for kind in chosen.values() for fid in kind))
         by_id = {ds.sample_name(i): i for i in indices}
@@ -218,5 +255,5 @@ def evaluate_dataset(
             "generators": ", ".join(g.name for g in gens),
             "figure frames": ", ".join(f"{k}: {v}" for k, v in chosen.items()),
         }
-        write_report(out, summary, settings, figures)
+        write_report(out, summary, settings, figures, results.get("intervals"))
     return summary
