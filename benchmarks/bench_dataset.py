@@ -16,7 +16,8 @@ import time
 import numba
 import numpy as np
 
-from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs
+from mtgnav.data.builder import build_dataset, synth_specs
+from mtgnav.data.config import DatasetConfig
 from mtgnav.groundtruth import GroundTruthPlanner
 from mtgnav.sensors.lidar import Lidar
 from mtgnav.simulation.drive import drive

@@ -28,7 +28,8 @@ from pathlib import Path
 import torch
 import torch.multiprocessing as mp
 
-from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs
+from mtgnav.data.builder import build_dataset, synth_specs
+from mtgnav.data.config import DatasetConfig
 from mtgnav.data.dataset import MTGDataset
 from mtgnav.models.config import tiny_sizes
 from mtgnav.training.config import config_for_variant

@@ -17,7 +17,7 @@ import time
 
 import numba
 
-from mtgnav.data.builder import DatasetConfig
+from mtgnav.data.config import DatasetConfig
 from mtgnav.simulation import drive as drive_module
 from mtgnav.simulation.drive import drive
 from mtgnav.world.procedural import generate_campus

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import ray
 
-from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs
+from mtgnav.data.builder import build_dataset, synth_specs
+from mtgnav.data.config import DatasetConfig
 from mtgnav.world.procedural import CampusConfig
 
 

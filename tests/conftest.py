@@ -9,7 +9,8 @@ import pypcd4  # noqa: E402
 import pytest  # noqa: E402
 
 from full_disk import full_disk  # noqa: E402, F401 - a fixture for every test
-from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs  # noqa: E402
+from mtgnav.data.builder import build_dataset, synth_specs  # noqa: E402
+from mtgnav.data.config import DatasetConfig  # noqa: E402
 from mtgnav.sensors.synthetic import box_observation  # noqa: E402
 from mtgnav.spec import SensorSpec  # noqa: E402
 from mtgnav.world.procedural import CampusConfig  # noqa: E402

@@ -26,7 +26,7 @@ def _dotted_keys(data: dict, prefix: str = "") -> set[str]:
 
 def _dataset_config(args: argparse.Namespace):
     from mtgnav.config import apply_overrides, from_dict, load_yaml, read_yaml, to_dict
-    from mtgnav.data.builder import DatasetConfig, pin_mount_height
+    from mtgnav.data.config import DatasetConfig, pin_mount_height
 
     cfg = load_yaml(DatasetConfig, args.config) if args.config else DatasetConfig()
     data = to_dict(cfg)
@@ -75,7 +75,9 @@ def cmd_data_fresh(args: argparse.Namespace) -> int:
 
 
 def cmd_data_build(args: argparse.Namespace) -> int:
-    from mtgnav.data.builder import area_specs, build_dataset, fit_to_map
+    from mtgnav.data.areas import area_specs
+    from mtgnav.data.builder import build_dataset
+    from mtgnav.data.config import fit_to_map
     from mtgnav.world.io import load_map
 
     kwargs = {"resolution": args.resolution} if args.resolution else {}

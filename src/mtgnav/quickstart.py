@@ -12,7 +12,8 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs
+from mtgnav.data.builder import build_dataset, synth_specs
+from mtgnav.data.config import DatasetConfig
 from mtgnav.evaluation.report import evaluate_dataset
 from mtgnav.models.generator import SHIPPED_NAMES, shipped_checkpoint
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from mtgnav.config import ConfigError
-from mtgnav.data.builder import AREA_MARGIN, area_layout, area_specs, build_dataset
+from mtgnav.data.areas import AREA_MARGIN, area_layout, area_specs
+from mtgnav.data.builder import build_dataset
 from mtgnav.data.dataset import MTGDataset
 from mtgnav.data.format import read_manifest
 from mtgnav.world.grid import to_map_frame

@@ -10,17 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mtgnav.data.builder as builder
+import mtgnav.data.simulation as simulation
 from mtgnav.config import ConfigError, from_dict, to_dict
-from mtgnav.data.builder import (
-    PORTABLE_NUMPY,
-    build_dataset,
-    pin_mount_height,
-    simulate_world,
-    solid_poses,
-    synth_specs,
-)
+from mtgnav.data.builder import PORTABLE_NUMPY, build_dataset, synth_specs
+from mtgnav.data.config import DatasetConfig, pin_mount_height
 from mtgnav.data.format import read_manifest, read_shard
+from mtgnav.data.simulation import simulate_world, solid_poses
 from mtgnav.data.stats import dataset_stats, format_stats
 from mtgnav.world.classes import Cls
 from mtgnav.world.grid import SemanticMap
@@ -45,14 +40,14 @@ def test_solid_poses_are_those_on_buildings_bushes_obstacles_and_trunks():
 
 def test_samples_with_a_scan_from_inside_a_solid_are_dropped_and_counted(tiny_config, monkeypatch):
     m = _plaza_with_kiosk()
-    real_drive = builder.drive
+    real_drive = simulation.drive
 
     def drive_through_the_kiosk(*args, **kw):
         dr = real_drive(*args, **kw)
         dr.lidar_poses[10:14, :2] = (10.0, 10.0)  # four scans from inside the kiosk
         return dr
 
-    monkeypatch.setattr(builder, "drive", drive_through_the_kiosk)
+    monkeypatch.setattr(simulation, "drive", drive_through_the_kiosk)
     cfg = tiny_config(frames_per_world=30, mount_height_range=None)
     rec = simulate_world(m, "plaza", 3, cfg)
     scene = build_scene(m, cfg.scene, 0)
@@ -72,7 +67,7 @@ def test_stats_report_the_samples_dropped_for_a_pose_inside_a_solid(tiny_dataset
 
 
 def test_a_mount_height_the_user_sets_turns_the_range_off_or_conflicts_with_a_given_one():
-    data = to_dict(builder.DatasetConfig())
+    data = to_dict(DatasetConfig())
     data["sensor"]["mount_height"] = 0.9
     assert pin_mount_height(data, {"sensor.mount_height"})["mount_height_range"] is None
     assert tuple(pin_mount_height(data, {"seed"})["mount_height_range"]) == (0.4, 1.0)
@@ -100,7 +95,7 @@ def test_set_mount_height_is_the_height_of_the_simulated_lidar(tmp_path):
     assert p.returncode == 0, p.stderr
     man = read_manifest(out)
     shard = read_shard(out / man["worlds"][0]["file"])
-    cfg = from_dict(builder.DatasetConfig, man["settings"])
+    cfg = from_dict(DatasetConfig, man["settings"])
     seeds = np.random.default_rng(man["worlds"][0]["seed"]).integers(0, 2**31 - 1, size=4)
     scene = build_scene(shard.world, cfg.scene, int(seeds[1]))  # as simulate_world draws it
     geo = cfg.sensor.geometry()

@@ -6,7 +6,7 @@ import pytest
 
 from mtgnav.bags import BagError
 from mtgnav.bags.io import Series
-from mtgnav.data.builder import DatasetConfig
+from mtgnav.data.config import DatasetConfig
 from mtgnav.data.dataset import MTGDataset
 from mtgnav.data.from_bag import FromBagConfig, dataset_from_bag, interpolate_poses
 from mtgnav.simulation.drive import RobotConfig

@@ -7,7 +7,7 @@ import pytest
 
 import mtgnav.simulation.record as record
 from mtgnav.bags import BagError
-from mtgnav.data.builder import DatasetConfig
+from mtgnav.data.config import DatasetConfig
 from mtgnav.data.format import DatasetError
 from mtgnav.data.from_bag import LIDAR_ODOMETRY_NOTE, FromBagConfig, dataset_from_bag
 from mtgnav.simulation.record import RecordConfig, record_bag

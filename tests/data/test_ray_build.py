@@ -8,7 +8,8 @@ import pytest
 
 import mtgnav
 from mtgnav.config import ConfigError
-from mtgnav.data.builder import area_specs, build_dataset, synth_specs
+from mtgnav.data.areas import area_specs
+from mtgnav.data.builder import build_dataset, synth_specs
 from mtgnav.data.format import DatasetError, read_manifest
 from mtgnav.data.ray_build import _ray_world, check_shard_visible
 from mtgnav.world.io import save_semantic_map

@@ -8,7 +8,8 @@ import shutil
 import pytest
 
 from mtgnav.config import ConfigError
-from mtgnav.data.builder import DatasetConfig, build_dataset, fit_to_map, synth_specs
+from mtgnav.data.builder import build_dataset, synth_specs
+from mtgnav.data.config import DatasetConfig, fit_to_map
 from mtgnav.data.format import DatasetError, check_manifest, manifest_id, read_manifest
 
 

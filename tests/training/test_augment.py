@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from mtgnav.config import ConfigError, from_dict
-from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs, world_mount_height
+from mtgnav.data.builder import build_dataset, synth_specs
+from mtgnav.data.config import DatasetConfig, world_mount_height
 from mtgnav.data.dataset import MTGDataset
 from mtgnav.training.augment import MISSING_INTENSITY, AugmentConfig, augment_batch
 from mtgnav.training.config import TrainConfig, train_config_from_data

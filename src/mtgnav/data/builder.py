@@ -12,21 +12,19 @@ import contextlib
 import logging
 import multiprocessing as mp
 import os
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from tqdm import tqdm
 
 import mtgnav
 from mtgnav._io import atomic_write_json, writable_dir
 from mtgnav.config import ConfigError, from_dict, to_dict
+from mtgnav.data.config import MAX_WORKERS, MAX_WORLDS, DatasetConfig, WorldSpec, world_seed
 from mtgnav.data.format import (
     FORMAT,
     VERSION,
     DatasetError,
-    WorldRecord,
     finished_shard,
     manifest_id,
     read_manifest,
@@ -34,325 +32,13 @@ from mtgnav.data.format import (
     split_worlds,
     write_shard,
 )
-from mtgnav.groundtruth import GroundTruthConfig, GroundTruthPlanner
-from mtgnav.sensors.lidar import Lidar, LidarConfig
-from mtgnav.simulation.drive import RobotConfig, drive
-from mtgnav.spec import SensorSpec, TaskSpec
-from mtgnav.world.classes import Cls
-from mtgnav.world.grid import SemanticMap, to_robot_frame
-from mtgnav.world.localgrid import LocalGridConfig
-from mtgnav.world.people import Crowd, PeopleConfig
-from mtgnav.world.procedural import CampusConfig, generate_campus
-from mtgnav.world.scene import Scene, SceneConfig, build_scene
+from mtgnav.data.simulation import SOLID_STAT, VIEW_STATS, load_spec_world, simulate_world
+from mtgnav.world.grid import SemanticMap
 
 log = logging.getLogger(__name__)
 
 
-# Bounds of the counts a build may ask for (from the command line or a config), checked before
-# anything is generated.
-MAX_FRAMES_PER_WORLD = 100_000  # lidar frames driven per world
-MAX_WORLDS = 100_000  # --worlds of `data synth`
-MAX_AREAS = 10_000  # --areas of `data build`
-MAX_WORKERS = 256  # --workers (processes)
-
-
-@dataclass
-class DatasetConfig:
-    """Every setting that decides a dataset's content; saved in its manifest.
-
-    ``task`` (what the ground truth is: K, waypoints, horizon, field of view, profile, robot
-    radius) and ``sensor`` (the lidar and odometry the robot records) are the specs every
-    consumer of the dataset (models, peers, figures, the planner) reads back from the manifest.
-    """
-
-    task: TaskSpec = field(default_factory=TaskSpec)
-    sensor: SensorSpec = field(default_factory=SensorSpec)
-    campus: CampusConfig = field(default_factory=CampusConfig)
-    people: PeopleConfig = field(default_factory=PeopleConfig)
-    scene: SceneConfig = field(default_factory=SceneConfig)
-    lidar: LidarConfig = field(default_factory=LidarConfig)
-    robot: RobotConfig = field(default_factory=RobotConfig)
-    groundtruth: GroundTruthConfig = field(default_factory=GroundTruthConfig)
-    grid: LocalGridConfig = field(default_factory=LocalGridConfig)
-    frames_per_world: int = 200
-    sample_stride: int = 2  # lidar frames between consecutive samples (2: 1 m apart at 1.5 m/s)
-    split: tuple[float, float, float] = (0.8, 0.1, 0.1)
-    seed: int = 0
-    # [m] each world's lidar sits at a height drawn uniformly from this range (robots differ);
-    # None: always ``sensor.mount_height``. The manifest keeps the nominal ``sensor``.
-    mount_height_range: tuple[float, float] | None = (0.4, 1.0)
-
-    def __post_init__(self) -> None:
-        if self.mount_height_range is not None:
-            mh = self.mount_height_range
-            if len(mh) != 2 or not 0 < mh[0] <= mh[1] < 100:
-                raise ConfigError(
-                    "DatasetConfig.mount_height_range must be (lo, hi) with 0 < lo <= hi < 100 m "
-                    f"or null, got {mh}"
-                )
-            self.mount_height_range = (float(mh[0]), float(mh[1]))
-        if not 1 <= self.frames_per_world <= MAX_FRAMES_PER_WORLD:
-            raise ConfigError(
-                f"DatasetConfig.frames_per_world must lie in 1..{MAX_FRAMES_PER_WORLD:,} (the "
-                f"bound), got {self.frames_per_world:,}"
-            )
-        if self.sample_stride < 1:
-            raise ConfigError(f"DatasetConfig.sample_stride must be >= 1, got {self.sample_stride}")
-        if any(f < 0 for f in self.split) or abs(sum(self.split) - 1.0) > 1e-6:
-            raise ValueError(f"split fractions must be >= 0 and sum to 1, got {self.split}")
-        self.robot.check_sensor(self.sensor)
-        self.groundtruth.check_task(self.task)
-
-
-@dataclass(frozen=True)
-class WorldSpec:
-    """One unit of work: a procedural campus (``map_path`` None) or an area of a user's map.
-
-    ``area`` = (xmin, ymin, xmax, ymax) in the map frame restricts where the robot drives;
-    ``context`` (the area and its guard bands, see ``area_specs``) is all of the map that the
-    world keeps: the scene the lidar sees, the ground-truth planner's map and the stored map.
-    """
-
-    name: str
-    seed: int
-    map_path: str | None = None
-    map_kwargs: tuple[tuple[str, Any], ...] = ()
-    area: tuple[float, float, float, float] | None = None
-    context: tuple[float, float, float, float] | None = None
-
-
 EXECUTORS = ("local", "ray")  # where build_dataset runs the worlds: a process pool, a Ray cluster
-
-# What the ground truth's view rule (``groundtruth.paths.view_mask``) changed, per world.
-_VIEW_STATS = ("view_dropped_paths", "view_changed_frames", "view_emptied_frames")
-# Samples dropped because one of their scans was taken from a pose inside a solid, per world.
-SOLID_STAT = "solid_pose_samples"
-# Map classes whose cells are solid from the ground up (a tree's trunk: see ``solid_poses``).
-SOLID_CLASSES = (Cls.BUILDING, Cls.BUSH, Cls.OBSTACLE)
-
-
-def world_seed(base: int, index: int) -> int:
-    """Independent, reproducible seed of world ``index`` of a dataset seeded ``base``."""
-    return int(np.random.SeedSequence([base, index]).generate_state(1)[0])
-
-
-def pin_mount_height(data: dict[str, Any], given: set[str]) -> dict[str, Any]:
-    """``data`` (a DatasetConfig as plain data) with the mount height a user gave simulated.
-
-    ``given``: the dotted keys the user set (``--set`` overrides, a config file's keys). A
-    ``sensor.mount_height`` given without ``mount_height_range`` turns the range off, so every
-    world is simulated at that height; given with a range (not null) the two conflict: a
-    ConfigError says so rather than one silently overriding the other.
-    """
-    if "sensor.mount_height" not in given:
-        return data
-    height = data["sensor"]["mount_height"]
-    rng = data.get("mount_height_range")
-    if "mount_height_range" in given and rng is not None:
-        raise ConfigError(
-            f"sensor.mount_height={height} and mount_height_range={list(rng)} conflict: with "
-            "a range each world draws its own height from it. Set mount_height_range=null to "
-            f"simulate {height} m in every world, or give only the range"
-        )
-    if rng is not None:
-        log.info(
-            "sensor.mount_height=%s given: every world is simulated at it (mount_height_range "
-            "%s is off)",
-            height,
-            list(rng),
-        )
-    return data | {"mount_height_range": None}
-
-
-def world_mount_height(cfg: DatasetConfig, seed: int) -> float:
-    """Lidar mount height [m] of the world seeded ``seed``: drawn from ``mount_height_range``
-    by a generator of its own (the world's other draws stay as they were), else nominal."""
-    if cfg.mount_height_range is None:
-        return float(cfg.sensor.mount_height)
-    lo, hi = cfg.mount_height_range
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x6D6F756E]))
-    return float(rng.uniform(lo, hi))
-
-
-def solid_poses(world: SemanticMap, scene: Scene, poses: np.ndarray) -> np.ndarray:
-    """(N,) True where a map-frame pose (N, 3) stands inside a solid: a BUILDING, BUSH or
-    OBSTACLE cell, or a tree's trunk (a TREE cell with a solid column); poses off the map are
-    not inside one. A scan from there sees the inside of the solid (all zeros)."""
-    rc = world.frame.world_to_cell(np.asarray(poses, dtype=np.float64)[:, :2])
-    inside = world.frame.contains(rc)
-    out = np.zeros(len(rc), dtype=bool)
-    r, c = rc[inside, 0], rc[inside, 1]
-    cls = world.classes[r, c]
-    trunk = (cls == Cls.TREE) & (scene.solid_top[r, c] > scene.ground_z[r, c])
-    out[inside] = np.isin(cls, SOLID_CLASSES) | trunk
-    return out
-
-
-def occlusion_share(ranges: np.ndarray, geometry, gt: np.ndarray) -> float:
-    """Share of ground-truth waypoints (G, T, 2) hidden from the newest scan (R, W).
-
-    A waypoint counts as hidden when the near-horizontal rings (|elevation| <= 1 degree) return
-    closer than it along its bearing: something stands between the sensor and that point.
-    """
-    rings = np.abs(geometry.elevations) <= np.deg2rad(1.01)
-    r = ranges[rings]
-    r = np.where(r > 0, r * np.cos(geometry.elevations[rings])[:, None], np.inf).min(axis=0)
-    pts = gt.reshape(-1, 2)
-    bearing = np.arctan2(pts[:, 1], pts[:, 0])
-    dist = np.hypot(pts[:, 0], pts[:, 1])
-    az = geometry.azimuths
-    col = np.clip(np.searchsorted(az, bearing), 0, len(az) - 1)
-    return float(np.mean(r[col] < dist - 0.5))
-
-
-def simulate_world(
-    world: SemanticMap,
-    name: str,
-    seed: int,
-    cfg: DatasetConfig,
-    drive_map: SemanticMap | None = None,
-) -> WorldRecord:
-    """Drive a robot through ``world`` and record scans, odometry and ground-truth samples.
-
-    ``drive_map`` (default ``world``) is where routes may go (an area of a user's map, whose
-    ``world`` is the area's context: see ``area_specs``).
-    """
-    task = cfg.task
-    # This robot's lidar: the nominal sensor at the world's mount height (drive and lidar alike).
-    height = world_mount_height(cfg, seed)
-    sensor = replace(cfg.sensor, mount_height=height)
-    world.require_traversable(task.profile)
-    rng = np.random.default_rng(seed)
-    seeds = rng.integers(0, 2**31 - 1, size=4)
-    crowd = Crowd.spawn(world, cfg.people, int(seeds[0]))
-    scene = build_scene(world, cfg.scene, int(seeds[1]))
-    m_frames = cfg.frames_per_world * cfg.sample_stride + sensor.n_scans
-    n_frames = int(m_frames * 1.3) + 10
-    dr = drive(drive_map or world, cfg.robot, sensor, task, n_frames, int(seeds[2]))
-    planner = GroundTruthPlanner(world, task, cfg.groundtruth)
-
-    # A sample whose newest or an older scan was taken from inside a solid is dropped.
-    in_solid = solid_poses(world, scene, dr.lidar_poses)
-    frames, paths, unreachable, raw_counts, solid = [], [], 0, [], 0
-    view = dict.fromkeys(_VIEW_STATS, 0)
-    for i in range(sensor.n_scans - 1, len(dr.lidar_t), cfg.sample_stride):
-        if len(frames) == cfg.frames_per_world:
-            break
-        if in_solid[i - sensor.n_scans + 1 : i + 1].any():
-            solid += 1
-            continue
-        gt = planner.plan(dr.lidar_poses[i])
-        view["view_dropped_paths"] += gt.dropped
-        view["view_changed_frames"] += int(gt.changed)
-        if len(gt.paths) == 0:
-            unreachable += 1
-            view["view_emptied_frames"] += int(gt.dropped > 0)
-            continue
-        frames.append(i)
-        paths.append(gt.paths.astype(np.float32))
-        raw_counts.append(len(gt.raw_paths))
-
-    lidar = Lidar(sensor, cfg.lidar)
-    geometry = lidar.geometry
-    needed = sorted({i - j for i in frames for j in range(sensor.n_scans)})
-    scan_of = {f: k for k, f in enumerate(needed)}
-    lidar_rng = np.random.default_rng(int(seeds[3]))
-    r_, w_ = geometry.shape
-    ranges = np.zeros((len(needed), r_, w_), np.float32)
-    intensity = np.zeros((len(needed), r_, w_), np.uint8)
-    for k, f in enumerate(needed):
-        t = float(dr.lidar_t[f])
-        scan = lidar.scan(scene, dr.lidar_poses[f], crowd.cylinders(t), lidar_rng, stamp=t)
-        ranges[k], intensity[k] = scan.ranges, scan.intensity
-
-    sample_scans = np.array(
-        [[scan_of[i - j] for j in reversed(range(sensor.n_scans))] for i in frames], np.int64
-    ).reshape(-1, sensor.n_scans)
-    last_odom = np.searchsorted(dr.odom_t, dr.lidar_t[frames], side="right") - 1
-    sample_odom = last_odom[:, None] + np.arange(-sensor.n_velocities + 1, 1)[None, :]
-    if len(frames) and sample_odom.min() < 0:
-        raise RuntimeError(
-            f"{name}: fewer than {sensor.n_velocities} odometry readings before a scan"
-        )
-    occl, people = [], []
-    for i, p in zip(frames, paths, strict=True):
-        occl.append(occlusion_share(ranges[scan_of[i]], geometry, p))
-        cyl = crowd.cylinders(float(dr.lidar_t[i]))
-        rel = to_robot_frame(cyl[:, :2], dr.lidar_poses[i]) if len(cyl) else np.zeros((0, 2))
-        in_fov = (np.hypot(*rel.T) < task.horizon) & (
-            np.abs(np.arctan2(rel[:, 1], rel[:, 0])) <= task.half_fov
-        )
-        people.append(int(in_fov.sum()))
-    counts = [len(p) for p in paths]
-    return WorldRecord(
-        name=name,
-        seed=seed,
-        world=world,
-        scan_ranges=ranges,
-        scan_intensity=intensity,
-        scan_stamp=dr.lidar_t[needed].astype(np.float64),
-        scan_pose=dr.lidar_poses[needed].astype(np.float64),
-        odom_stamp=dr.odom_t.astype(np.float64),
-        odom=dr.odom.astype(np.float32),
-        sample_scans=sample_scans,
-        sample_odom=sample_odom,
-        sample_pose=dr.lidar_poses[frames].astype(np.float64).reshape(-1, 3),
-        gt_offsets=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
-        gt_paths=(np.concatenate(paths) if paths else np.zeros((0, task.n_waypoints, 2))).astype(
-            np.float32
-        ),
-        sample_occlusion=np.array(occl, np.float32),
-        sample_people=np.array(people, np.int32),
-        sample_mount_height=np.full(len(frames), height, np.float32),
-        stats={
-            "unreachable_frames": unreachable,
-            "raw_paths": int(sum(raw_counts)),
-            SOLID_STAT: solid,
-            **view,
-        },
-    )
-
-
-def _load_spec_world(spec: WorldSpec, cfg: DatasetConfig, full_map: SemanticMap | None = None):
-    """(world, drive_map) of a spec: a campus, or an area's context and the area itself.
-
-    ``full_map``: the spec's map already loaded (shipped to a Ray task), else read from
-    ``spec.map_path``."""
-    if spec.map_path is None:
-        world = generate_campus(cfg.campus, spec.seed)
-        return world, None
-    if full_map is None:
-        from mtgnav.world.io import colour_warning_given, load_map
-
-        colour_warning_given(spec.map_path)  # the command warned when it loaded the map first
-        full_map = load_map(spec.map_path, **dict(spec.map_kwargs))
-    world = crop_to_box(full_map, spec.context)
-    return world, restrict_to_area(world, spec.area)
-
-
-def crop_to_box(world: SemanticMap, box: tuple[float, float, float, float]) -> SemanticMap:
-    """The cells of ``world`` inside ``box`` = (xmin, ymin, xmax, ymax), whose edges lie on cell
-    edges (as ``area_specs`` makes them)."""
-    r0, c0 = np.rint(world.frame.to_grid(np.array(box[:2]))).astype(int)
-    r1, c1 = np.rint(world.frame.to_grid(np.array(box[2:]))).astype(int)
-    origin = world.frame.from_grid(np.array([r0, c0]))
-    return SemanticMap(
-        world.classes[r0:r1, c0:c1].copy(), world.resolution, tuple(origin), world.name
-    )
-
-
-def restrict_to_area(world: SemanticMap, area: tuple[float, float, float, float]) -> SemanticMap:
-    """Copy of ``world`` with every cell outside ``area`` marked unknown (for route planning)."""
-    xmin, ymin, xmax, ymax = area
-    centres = world.frame.centres()
-    inside = (
-        (centres[..., 0] >= xmin)
-        & (centres[..., 0] < xmax)
-        & (centres[..., 1] >= ymin)
-        & (centres[..., 1] < ymax)
-    )
-    classes = np.where(inside, world.classes, 0).astype(np.uint8)
-    return SemanticMap(classes, world.resolution, world.origin, f"{world.name}[area]")
 
 
 def _build_one(
@@ -364,7 +50,7 @@ def _build_one(
     path = Path(out) / "worlds" / f"{spec.name}.h5"
     entry = finished_shard(path, settings_id)
     if entry is None:
-        world, drive_map = _load_spec_world(spec, cfg, full_map)
+        world, drive_map = load_spec_world(spec, cfg, full_map)
         rec = simulate_world(world, spec.name, spec.seed, cfg, drive_map)
         try:
             entry = write_shard(rec, path, settings_id)
@@ -534,7 +220,7 @@ def make_manifest(
             "unreachable_frames": int(sum(e["stats"]["unreachable_frames"] for e in entries)),
             **{
                 k: int(sum(e["stats"].get(k, 0) for e in entries))
-                for k in ("raw_paths", SOLID_STAT, *_VIEW_STATS)
+                for k in ("raw_paths", SOLID_STAT, *VIEW_STATS)
             },
             "bytes": int(sum(e["bytes"] for e in entries)),
             "empty_worlds": [e["name"] for e in entries if e["n_samples"] == 0],
@@ -569,41 +255,6 @@ def _split_samples(entries: list[dict[str, Any]], names: list[str]) -> int:
     return int(sum(e["n_samples"] for e in entries if e["name"] in names))
 
 
-def _multiple_of(value: float, unit: float) -> float:
-    """``value`` if it is a whole multiple of ``unit``, else the nearest multiple (>= unit)."""
-    factor = value / unit
-    if abs(factor - round(factor)) <= 1e-6 * max(factor, 1.0) and round(factor) >= 1:
-        return value
-    return max(1, round(factor)) * unit
-
-
-def fit_to_map(cfg: DatasetConfig, map_resolution: float) -> DatasetConfig:
-    """``cfg`` with the ground-truth and route planning resolutions made whole multiples of
-    ``map_resolution`` (the planners coarsen the map by an integer factor): a 0.5 m/pixel map
-    plans at 0.5 m instead of failing on the default 0.2 m. Logs what it changed."""
-    import dataclasses
-
-    changes = {}
-    for section in ("groundtruth", "robot"):
-        sub = getattr(cfg, section)
-        old = getattr(sub, "planning_resolution", None)
-        if old is None:
-            continue
-        new = _multiple_of(float(old), float(map_resolution))
-        if new != old:
-            changes[section] = dataclasses.replace(sub, planning_resolution=new)
-            log.info(
-                "%s.planning_resolution %g m -> %g m, a multiple of the map's %g m/pixel "
-                "(set it with --set %s.planning_resolution=...)",
-                section,
-                old,
-                new,
-                map_resolution,
-                section,
-            )
-    return dataclasses.replace(cfg, **changes) if changes else cfg
-
-
 def synth_specs(n_worlds: int, seed: int) -> list[WorldSpec]:
     """Specs of ``n_worlds`` procedural campuses."""
     if n_worlds < 1:
@@ -630,93 +281,3 @@ def fresh_specs(seeds: tuple[int, ...] = FRESH_SEEDS, per_seed: int = FRESH_WORL
         for seed in seeds
         for i in range(per_seed)
     ]
-
-
-AREA_MARGIN = 5.0  # [m] added to the task's horizon for the guard bands between areas
-MIN_AREA_SIZE = 10.0  # [m] the narrowest area a robot is asked to drive in
-
-
-def _area_grid(cells: np.ndarray, g: int, n_areas: int) -> tuple[np.ndarray, np.ndarray]:
-    """(nx, ny) with nx * ny = n_areas whose areas have the largest smallest side, and that
-    side along x and y in cells, for a map of ``cells`` (2,) and guard bands of ``g`` cells."""
-    grids = [np.array([nx, n_areas // nx]) for nx in range(1, n_areas + 1) if n_areas % nx == 0]
-    sides = [(cells - (n - 1) * g) // n for n in grids]
-    best = max(range(len(grids)), key=lambda k: (sides[k].min(), -abs(grids[k][0] - grids[k][1])))
-    return grids[best], sides[best]
-
-
-def area_layout(
-    extent: tuple[float, float, float, float], resolution: float, n_areas: int, guard: float
-) -> list[tuple[float, float, float, float]]:
-    """``n_areas`` boxes (xmin, ymin, xmax, ymax) in a grid of nx x ny over a map ``extent`` =
-    (xmin, xmax, ymin, ymax), separated by guard bands at least ``guard`` [m] wide.
-
-    nx * ny = n_areas, chosen to make the smallest side of an area as large as possible; box
-    edges lie on cell edges; cells left over at the far edges belong to no area. Raises
-    ConfigError when an area would be narrower than MIN_AREA_SIZE.
-    """
-    xmin, xmax, ymin, ymax = extent
-    size = np.array([xmax - xmin, ymax - ymin])
-    cells = np.floor(size / resolution + 1e-6).astype(int)  # (2,) along x, y
-    g = int(np.ceil(guard / resolution - 1e-6))
-    smallest = int(np.ceil(MIN_AREA_SIZE / resolution - 1e-6))
-    grid, side = _area_grid(cells, g, n_areas)
-    if side.min() < smallest:
-        fits = [n for n in range(1, n_areas) if _area_grid(cells, g, n)[1].min() >= smallest]
-        raise ConfigError(
-            f"--areas {n_areas}: a {size[0]:.0f} m x {size[1]:.0f} m map has no room for "
-            f"{n_areas} areas of at least {MIN_AREA_SIZE:.0f} m with {g * resolution:.1f} m "
-            f"guard bands between them; it fits {max(fits, default=0)}"
-        )
-    corner = np.array([xmin, ymin])
-    boxes = []
-    for j in range(grid[1]):
-        for i in range(grid[0]):
-            lo = np.array([i, j]) * (side + g)  # cells from the corner
-            (x0, y0), (x1, y1) = corner + lo * resolution, corner + (lo + side) * resolution
-            boxes.append((float(x0), float(y0), float(x1), float(y1)))
-    return boxes
-
-
-def area_specs(
-    map_path: str,
-    world: SemanticMap,
-    n_areas: int,
-    seed: int,
-    map_kwargs: dict[str, Any],
-    task: TaskSpec,
-) -> list[WorldSpec]:
-    """Split a user's map into ``n_areas`` areas, one spec each, with guard bands between them.
-
-    The bands, task.horizon + AREA_MARGIN wide, belong to no area and so to no split: a robot
-    drives inside its area, and every ground-truth waypoint lies within the horizon of it, so no
-    frame's paths reach another area (of another split). Each world keeps its area plus the
-    guard bands around it (``WorldSpec.context``), never a cell of another area, for the scene,
-    the ground-truth planner and the stored map.
-    """
-    if n_areas < 1:
-        raise ConfigError(f"--areas {n_areas}: split the map into at least 1 area (3 for splits)")
-    if n_areas > MAX_AREAS:
-        raise ConfigError(f"--areas {n_areas:,} exceeds the bound {MAX_AREAS:,}")
-    guard = task.horizon + AREA_MARGIN
-    xmin, xmax, ymin, ymax = world.extent
-    stem = Path(map_path).stem
-    specs = []
-    for i, area in enumerate(area_layout(world.extent, world.resolution, n_areas, guard)):
-        a = np.array(area)
-        context = np.concatenate(
-            [np.maximum(a[:2] - guard, [xmin, ymin]), np.minimum(a[2:] + guard, [xmax, ymax])]
-        )
-        # Guard bands are whole cells, so the context ends on a cell edge too.
-        context = world.frame.from_grid(np.rint(world.frame.to_grid(context.reshape(2, 2))))
-        specs.append(
-            WorldSpec(
-                f"{stem}-area{i:02d}",
-                world_seed(seed, i),
-                str(Path(map_path).resolve()),
-                tuple(sorted(map_kwargs.items())),
-                tuple(float(v) for v in area),
-                tuple(float(v) for v in context.ravel()),
-            )
-        )
-    return specs

@@ -44,7 +44,8 @@ from mtgnav.bags import CLOUD_TYPES, POSE_TYPES, BagError, BagReader, Series
 from mtgnav.bags.io import TF_TYPE, interpolate_poses
 from mtgnav.bags.messages import stamp_ns_of
 from mtgnav.config import ConfigError, to_dict
-from mtgnav.data.builder import DatasetConfig, fit_to_map, make_manifest, occlusion_share
+from mtgnav.data.builder import make_manifest
+from mtgnav.data.config import DatasetConfig, fit_to_map
 from mtgnav.data.format import (
     DatasetError,
     WorldRecord,
@@ -52,6 +53,7 @@ from mtgnav.data.format import (
     split_worlds,
     write_shard,
 )
+from mtgnav.data.simulation import occlusion_share
 from mtgnav.groundtruth import GroundTruthPlanner
 from mtgnav.sensors.pointcloud import CloudConfig, PointCloudError, cloud_to_scan
 from mtgnav.world.grid import SemanticMap

@@ -2,7 +2,7 @@
 
 Worlds are a dataset's test split (``--data``: its maps and settings from the manifest and
 shards) or fresh procedural campuses (``--worlds N``: world i is seeded
-``data.builder.world_seed(seed, i)``, so the default benchmark seed 1 never meets the default
+``data.config.world_seed(seed, i)``, so the default benchmark seed 1 never meets the default
 dataset's worlds, seed 0). Pairs are drawn per world (``world.sample_pairs``) from the
 benchmark seed; each pair carries the seed of its run (pedestrians, sensor and motion noise),
 the same for every planner. Each pair runs all planners in one worker process, each planner
@@ -189,7 +189,7 @@ def check_workers(workers: int) -> None:
 
 def procedural_worlds(n: int, seed: int) -> list[WorldSource]:
     """``n`` fresh campuses seeded ``world_seed(seed, i)``."""
-    from mtgnav.data.builder import world_seed
+    from mtgnav.data.config import world_seed
 
     if n < 1:
         raise ConfigError(f"--worlds {n}: navigate in at least 1 world")
