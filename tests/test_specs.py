@@ -27,8 +27,15 @@ PEERS = ("geometric", "library", "straight", "random")
 @pytest.fixture(scope="module")
 def tall_dataset(tmp_path_factory, tiny_config):
     out = tmp_path_factory.mktemp("tall") / "ds"
-    # 40 Hz simulation: whole ticks for the 4 Hz lidar and the 10 Hz odometry.
-    cfg = tiny_config(seed=6, sensor=SENSOR, task=TASK, robot=RobotConfig(sim_rate=40.0))
+    # 40 Hz simulation: whole ticks for the 4 Hz lidar and the 10 Hz odometry; no range of
+    # mount heights, so every world is simulated at SENSOR's 0.9 m.
+    cfg = tiny_config(
+        seed=6,
+        sensor=SENSOR,
+        task=TASK,
+        robot=RobotConfig(sim_rate=40.0),
+        mount_height_range=None,
+    )
     build_dataset(cfg, synth_specs(3, 6), out, workers=1, progress=False)
     return out
 
@@ -58,6 +65,7 @@ def test_the_manifest_stores_the_specs_and_the_scans_follow_them(tall_dataset):
     stamps = ds.shards[0].scan_stamp
     assert np.allclose(np.diff(stamps)[:3], 0.25)  # consecutive scans of the first sample
     assert ds[0]["ranges"].shape == (3, *SENSOR.shape)
+    assert all(np.all(s.sample_mount_height == np.float32(0.9)) for s in ds.shards)
 
 
 def test_the_trained_model_carries_the_specs_and_its_encoder_uses_them(tall_run):
