@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.people import Crowd, PeopleConfig
-from mtgnav.world.procedural import CampusConfig, generate_campus
 
 
 def main() -> None:

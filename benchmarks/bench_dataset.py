@@ -21,8 +21,8 @@ from mtgnav.data.config import DatasetConfig
 from mtgnav.groundtruth import GroundTruthPlanner
 from mtgnav.sensors.lidar import Lidar
 from mtgnav.simulation.drive import drive
+from mtgnav.world.campus import generate_campus
 from mtgnav.world.people import Crowd
-from mtgnav.world.procedural import generate_campus
 from mtgnav.world.scene import build_scene
 
 

@@ -34,7 +34,7 @@ from mtgnav.data.dataset import MTGDataset
 from mtgnav.models.config import tiny_sizes
 from mtgnav.training.config import config_for_variant
 from mtgnav.training.loop import train
-from mtgnav.world.procedural import CampusConfig
+from mtgnav.world.campus import CampusConfig
 
 DATA = Path("runs/bench_ddp/data")
 

@@ -20,7 +20,7 @@ import numba
 from mtgnav.data.config import DatasetConfig
 from mtgnav.simulation import drive as drive_module
 from mtgnav.simulation.drive import drive
-from mtgnav.world.procedural import generate_campus
+from mtgnav.world.campus import generate_campus
 
 
 def main() -> None:

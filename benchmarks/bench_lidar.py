@@ -12,8 +12,8 @@ import numpy as np
 
 from mtgnav.sensors.lidar import Lidar, LidarConfig
 from mtgnav.spec import SensorSpec
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.classes import Cls
-from mtgnav.world.procedural import CampusConfig, generate_campus
 from mtgnav.world.scene import build_scene
 
 

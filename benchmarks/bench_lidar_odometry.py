@@ -17,7 +17,7 @@ from mtgnav.bags import BagReader
 from mtgnav.simulation.drive import RobotConfig
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
-from mtgnav.world.procedural import CampusConfig, generate_campus
+from mtgnav.world.campus import CampusConfig, generate_campus
 
 
 def main() -> None:

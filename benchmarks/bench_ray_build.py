@@ -26,7 +26,7 @@ import ray
 
 from mtgnav.data.builder import build_dataset, synth_specs
 from mtgnav.data.config import DatasetConfig
-from mtgnav.world.procedural import CampusConfig
+from mtgnav.world.campus import CampusConfig
 
 
 def timed_build(workers: int, cfg: DatasetConfig, worlds: int, root: Path) -> dict:

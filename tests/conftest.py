@@ -13,7 +13,7 @@ from mtgnav.data.builder import build_dataset, synth_specs  # noqa: E402
 from mtgnav.data.config import DatasetConfig  # noqa: E402
 from mtgnav.sensors.synthetic import box_observation  # noqa: E402
 from mtgnav.spec import SensorSpec  # noqa: E402
-from mtgnav.world.procedural import CampusConfig  # noqa: E402
+from mtgnav.world.campus import CampusConfig  # noqa: E402
 from scenes import POST, WALL, box_frame  # noqa: E402
 
 

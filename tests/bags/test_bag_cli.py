@@ -7,8 +7,8 @@ from mtgnav.cli import main
 from mtgnav.data.format import read_manifest
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.io import save_semantic_map
-from mtgnav.world.procedural import CampusConfig, generate_campus
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from mtgnav.cli import main
 from mtgnav.planning.replay import LIDAR_ODOMETRY_WARNING
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
-from mtgnav.world.procedural import CampusConfig, generate_campus
+from mtgnav.world.campus import CampusConfig, generate_campus
 
 
 def error_line(capsys) -> str:

@@ -23,8 +23,8 @@ from mtgnav.models.config import tiny_sizes
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
 from mtgnav.training.config import config_for_variant
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.io import save_semantic_map
-from mtgnav.world.procedural import CampusConfig, generate_campus
 
 
 def fails_on_full_disk(argv: list, capsys, disk: Path, names: str) -> str:

@@ -15,7 +15,7 @@ from mtgnav.bags import BagReader
 from mtgnav.cli import main
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
-from mtgnav.world.procedural import CampusConfig, generate_campus
+from mtgnav.world.campus import CampusConfig, generate_campus
 
 HEADER = """# .PCD v0.7
 VERSION 0.7

@@ -12,9 +12,9 @@ from mtgnav.data.areas import AREA_MARGIN, area_layout, area_specs
 from mtgnav.data.builder import build_dataset
 from mtgnav.data.dataset import MTGDataset
 from mtgnav.data.format import read_manifest
+from mtgnav.world.campus import generate_campus
 from mtgnav.world.grid import to_map_frame
 from mtgnav.world.io import save_semantic_map
-from mtgnav.world.procedural import generate_campus
 
 
 def box_distance(a, b) -> float:

@@ -141,7 +141,7 @@ _SCAN_SCRIPT = """
 import hashlib, numba, numpy as np
 from mtgnav.sensors.lidar import Lidar
 from mtgnav.spec import SensorSpec
-from mtgnav.world.procedural import CampusConfig, generate_campus
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.scene import build_scene
 m = generate_campus(CampusConfig(size_m=(80.0, 80.0)), 4)
 scene = build_scene(m, seed=4)

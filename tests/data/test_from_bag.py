@@ -12,8 +12,8 @@ from mtgnav.data.from_bag import FromBagConfig, dataset_from_bag, interpolate_po
 from mtgnav.simulation.drive import RobotConfig
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.io import save_semantic_map
-from mtgnav.world.procedural import CampusConfig, generate_campus
 
 COARSE = SensorSpec(azimuth_resolution_deg=1.0)
 # the robot's lidar runs at 10 Hz and its odometry at 50 Hz; the model sees 3 Hz and 10 Hz

@@ -13,8 +13,8 @@ from mtgnav.data.from_bag import LIDAR_ODOMETRY_NOTE, FromBagConfig, dataset_fro
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
 from mtgnav.world import Cls, SemanticMap
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.io import save_semantic_map
-from mtgnav.world.procedural import CampusConfig, generate_campus
 
 SENSOR = SensorSpec(azimuth_resolution_deg=1.0)
 DATASET = DatasetConfig(sensor=SENSOR, sample_stride=1)

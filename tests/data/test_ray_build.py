@@ -12,8 +12,8 @@ from mtgnav.data.areas import area_specs
 from mtgnav.data.builder import build_dataset, synth_specs
 from mtgnav.data.format import DatasetError, read_manifest
 from mtgnav.data.ray_build import _ray_world, check_shard_visible
+from mtgnav.world.campus import generate_campus
 from mtgnav.world.io import save_semantic_map
-from mtgnav.world.procedural import generate_campus
 
 
 @pytest.fixture(scope="session")

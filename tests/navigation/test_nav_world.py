@@ -8,7 +8,7 @@ from nav_worlds import settings
 
 from mtgnav.navigation import NavigationError, NavWorld, sample_pairs
 from mtgnav.navigation.world import load_world_map
-from mtgnav.world.procedural import CampusConfig
+from mtgnav.world.campus import CampusConfig
 
 
 def test_walls_are_solid_and_the_lawn_is_not(room, lawn):

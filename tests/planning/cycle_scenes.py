@@ -20,8 +20,8 @@ from mtgnav.sensors.pointcloud import as_points
 from mtgnav.sensors.scan import Scan
 from mtgnav.sensors.synthetic import box_observation
 from mtgnav.spec import SensorSpec
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.classes import Cls
-from mtgnav.world.procedural import CampusConfig, generate_campus
 from mtgnav.world.scene import build_scene
 
 GOLDEN = Path(__file__).parent / "data" / "planner_golden.npz"

@@ -176,7 +176,7 @@ def test_its_config_is_checked():
 def test_it_imports_without_simulator_world_generator_data_or_training():
     code = (
         "import sys, mtgnav.planning.navigator\n"
-        "bad = ('mtgnav.simulation', 'mtgnav.world.procedural', 'mtgnav.navigation', "
+        "bad = ('mtgnav.simulation', 'mtgnav.world.campus', 'mtgnav.navigation', "
         "'mtgnav.data', 'mtgnav.training', 'mtgnav.evaluation', 'torch')\n"
         "print(sorted(m for m in sys.modules if m.startswith(bad)))\n"
     )

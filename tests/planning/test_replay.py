@@ -13,7 +13,7 @@ from mtgnav.planning.replay import ReplayConfig, replay_bag
 from mtgnav.simulation.drive import RobotConfig
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
-from mtgnav.world.procedural import CampusConfig, generate_campus
+from mtgnav.world.campus import CampusConfig, generate_campus
 
 COARSE = SensorSpec(azimuth_resolution_deg=1.0)
 

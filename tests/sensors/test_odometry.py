@@ -13,7 +13,7 @@ from mtgnav.sensors.odometry import (
 from mtgnav.simulation.drive import RobotConfig
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
-from mtgnav.world.procedural import CampusConfig, generate_campus
+from mtgnav.world.campus import CampusConfig, generate_campus
 
 SENSOR = SensorSpec(azimuth_resolution_deg=1.0, scan_period=0.1)
 

@@ -18,7 +18,7 @@ from mtgnav.config import to_dict
 from mtgnav.data.format import settings_hash
 from mtgnav.simulation.drive import RobotConfig, drive
 from mtgnav.spec import SensorSpec, TaskSpec
-from mtgnav.world.procedural import CampusConfig, generate_campus
+from mtgnav.world.campus import CampusConfig, generate_campus
 
 GOLDEN = Path(__file__).parent / "data" / "drive_golden.json"
 SAMPLES = 40  # poses and odometry readings stored verbatim per drive

@@ -4,8 +4,8 @@
 import pytest
 
 from mtgnav.config import ConfigError
+from mtgnav.world.campus import CampusConfig
 from mtgnav.world.localgrid import LocalGridConfig
-from mtgnav.world.procedural import CampusConfig
 
 
 @pytest.mark.parametrize(

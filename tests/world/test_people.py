@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.classes import NUM_CLASSES, Cls
 from mtgnav.world.grid import SemanticMap
 from mtgnav.world.people import Crowd, PeopleConfig
-from mtgnav.world.procedural import CampusConfig, generate_campus
 
 PAVED = [int(Cls.SIDEWALK), int(Cls.CROSSWALK)]
 

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from mtgnav.world.classes import NUM_CLASSES, Cls
-from mtgnav.world.procedural import (
+from mtgnav.world.campus import (
     CampusConfig,
     Canvas,
     generate_campus,
     rectangle_polygon,
     segment_polygon,
 )
+from mtgnav.world.classes import NUM_CLASSES, Cls
 
 SMALL = CampusConfig(size_m=(80.0, 80.0))
 EVERY_CLASS = {

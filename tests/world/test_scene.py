@@ -43,7 +43,8 @@ def test_bushes_are_low_solid_columns():
     tops = s.solid_top[20:30, 20:60]
     assert 0.3 < tops.min() and tops.max() < 1.5
     assert abs(np.median(tops) - tops.mean()) < 0.05  # one height per bush plus jitter
-    assert np.all(s.solid_top[c != Cls.BUSH] == 0)
+    off = c != Cls.BUSH  # the lawn: nothing above its tufts of blades
+    assert np.all(s.solid_top[off] - s.ground_z[off] <= cfg.blade_height[1] + 1e-6)
 
 
 def test_tree_has_trunk_at_centre_and_wider_canopy():
@@ -53,7 +54,7 @@ def test_tree_has_trunk_at_centre_and_wider_canopy():
     c[disc] = Cls.TREE
     cfg = SceneConfig(canopy_margin=(2.0, 2.0), trunk_radius=0.2)
     s = build_scene(SemanticMap(c), cfg, seed=5)
-    trunk = s.solid_top > s.ground_z
+    trunk = (s.solid_top > s.ground_z) & (c == Cls.TREE)  # the lawn has tufts of blades
     rows, cols = np.nonzero(trunk)
     assert trunk[100, 100]
     assert np.hypot(rows - 100, cols - 100).max() <= 2.0  # trunk core only
@@ -63,7 +64,8 @@ def test_tree_has_trunk_at_centre_and_wider_canopy():
     r = np.hypot(yy - 100, xx - 100) * 0.1
     assert crown[disc].all() and crown[r <= 3.0].all() and not crown[r >= 3.2].any()
     assert 2.0 <= s.canopy_bottom[100, 100] <= 3.5 and 5.0 <= s.canopy_top[100, 100] <= 9.0
-    assert np.ptp(s.canopy_bottom[crown]) == 0  # flat bottom, dome top
+    # flat bottom (above the ground, which the lawn roughens), dome top
+    assert np.ptp((s.canopy_bottom - s.ground_z)[crown]) < 1e-5
     assert s.canopy_top[100, 100] == s.canopy_top[crown].max()
     assert s.canopy_top[100, 128] < s.canopy_top[100, 110]
     assert np.all(s.canopy_top[~crown] == 0) and np.all(s.canopy_bottom[~crown] == 0)
@@ -75,7 +77,7 @@ def test_two_trees_get_two_trunks():
     for q in (60, 140):
         c[(yy - 100) ** 2 + (xx - q) ** 2 <= 8**2] = Cls.TREE
     s = build_scene(SemanticMap(c), SceneConfig(), seed=2)
-    trunk = s.solid_top > s.ground_z
+    trunk = (s.solid_top > s.ground_z) & (c == Cls.TREE)  # the lawn has tufts of blades
     assert trunk[100, 60] and trunk[100, 140] and not trunk[100, 100]
 
 
@@ -86,7 +88,7 @@ def test_touching_trees_split_by_spacing(spacing, trunks):
     for q, r in ((92, 10), (108, 8)):  # 1 m and 0.8 m discs 1.6 m apart: one TREE component
         c[(yy - 100) ** 2 + (xx - q) ** 2 <= r**2] = Cls.TREE
     s = build_scene(SemanticMap(c), SceneConfig(tree_spacing=spacing), seed=2)
-    trunk = (s.solid_top > s.ground_z)[100]
+    trunk = ((s.solid_top > s.ground_z) & (c == Cls.TREE))[100]  # the lawn has blade tufts
     assert np.count_nonzero(np.diff(trunk.astype(int)) == 1) == trunks
 
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.classes import PROFILES, Cls, traversable_lut
-from mtgnav.world.procedural import CampusConfig, generate_campus
 from mtgnav.world.scene import SceneConfig, build_scene
 
 NO_OBSTACLES = dict(

@@ -11,8 +11,8 @@ def cmd_world_generate(args: argparse.Namespace) -> int:
     from mtgnav._io import removed_on_error, writable_file
     from mtgnav.config import ConfigError, from_dict
     from mtgnav.figures import save_map_preview
+    from mtgnav.world.campus import CampusConfig, generate_campus
     from mtgnav.world.io import save_semantic_map
-    from mtgnav.world.procedural import CampusConfig, generate_campus
 
     try:
         cfg = from_dict(CampusConfig, {"size_m": [args.size, args.size]})

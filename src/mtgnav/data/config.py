@@ -15,9 +15,9 @@ from mtgnav.groundtruth import GroundTruthConfig
 from mtgnav.sensors.lidar import LidarConfig
 from mtgnav.simulation.drive import RobotConfig
 from mtgnav.spec import SensorSpec, TaskSpec
+from mtgnav.world.campus import CampusConfig
 from mtgnav.world.localgrid import LocalGridConfig
 from mtgnav.world.people import PeopleConfig
-from mtgnav.world.procedural import CampusConfig
 from mtgnav.world.scene import SceneConfig
 
 log = logging.getLogger(__name__)

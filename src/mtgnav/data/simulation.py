@@ -13,10 +13,10 @@ from mtgnav.data.format import WorldRecord
 from mtgnav.groundtruth import GroundTruthPlanner
 from mtgnav.sensors.lidar import Lidar
 from mtgnav.simulation.drive import drive
+from mtgnav.world.campus import generate_campus
 from mtgnav.world.classes import Cls
 from mtgnav.world.grid import SemanticMap, to_robot_frame
 from mtgnav.world.people import Crowd
-from mtgnav.world.procedural import generate_campus
 from mtgnav.world.scene import Scene, build_scene
 
 # What the ground truth's view rule (``groundtruth.paths.view_mask``) changed, per world.

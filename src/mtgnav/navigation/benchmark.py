@@ -50,8 +50,8 @@ from mtgnav.planning import Planner, PlannerConfig, SafetyConfig
 from mtgnav.planning.navigator import Navigator
 from mtgnav.planning.route import Route
 from mtgnav.spec import SensorSpec
+from mtgnav.world.campus import CampusConfig
 from mtgnav.world.grid import SemanticMap
-from mtgnav.world.procedural import CampusConfig
 
 log = logging.getLogger(__name__)
 

@@ -24,9 +24,9 @@ from mtgnav.errors import MtgnavError
 from mtgnav.groundtruth.planner import Costmap, build_costmap, dijkstra
 from mtgnav.sensors.lidar import Lidar, LidarConfig
 from mtgnav.spec import SensorSpec, TaskSpec
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.grid import SemanticMap
 from mtgnav.world.people import Crowd, PeopleConfig
-from mtgnav.world.procedural import CampusConfig, generate_campus
 from mtgnav.world.scene import Scene, SceneConfig, build_scene
 
 
