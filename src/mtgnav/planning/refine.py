@@ -131,14 +131,14 @@ def refine_paths(
     the predicted signed distance ``sdf`` (H, W) of ``frame``; float32 like generated paths."""
     cfg = cfg or RefineConfig()
     w0 = np.asarray(trajs, dtype=np.float64)
-    step0 = np.diff(w0, axis=-2, prepend=0.0)  # (..., K, T, 2) steps, the first from the origin
+    t = w0.shape[-2]
+    # steps dw = A w (A: differences, the origin first); d/dw sum_t |A (w - w0)|_t^2 = 2 A^T A
+    diff = np.eye(t) - np.eye(t, k=-1)
+    shape = 2 * cfg.shape_weight * diff.T @ diff  # (T, T)
     w = w0.copy()
     for _ in range(cfg.steps):
         _, g = hinge_energy(w, sdf, frame, cfg.margin, cfg.samples)
-        dev = np.diff(w, axis=-2, prepend=0.0) - step0  # e_t
-        nxt = np.concatenate([dev[..., 1:, :], np.zeros_like(dev[..., :1, :])], axis=-2)
-        g = g + 2 * cfg.shape_weight * (dev - nxt)  # d/dw_t sum_s |e_s|^2 = 2 (e_t - e_{t+1})
-        w = w - cfg.step_size * g
+        w = w - cfg.step_size * (g + shape @ (w - w0))
     return w.astype(np.float32)
 
 
