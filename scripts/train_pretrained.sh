@@ -6,8 +6,9 @@
 # src/mtgnav/assets/checkpoints/<variant>. The step each best checkpoint comes from is in its
 # checkpoint.json ("step"); docs/evaluation.md lists them with the validation curves.
 #
-# The shipped weights were made by this script on the 2-core development machine, two runs at
-# a time with one thread each (docs/evaluation.md, "Training budget", gives the minutes).
+# The shipped weights were made by this script on the 2-core development machine, the four runs
+# side by side with one thread each (about 3.2 GB of memory each; docs/evaluation.md, "Training
+# budget", gives the minutes).
 # DATA=... trains on an existing dataset folder instead of building data/default.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,10 +26,8 @@ train() {
     max_steps="$STEPS" loss.head="$HEAD_WEIGHT" checkpoint_every=500 progress=false \
     > "runs/final/$1.log" 2>&1
 }
-for pair in "mtg mtg1" "dlow cvae"; do
-  for v in $pair; do train "$v" & done
-  wait
-done
+for v in mtg mtg1 dlow cvae; do train "$v" & done
+wait
 for v in mtg mtg1 dlow cvae; do
   dst=src/mtgnav/assets/checkpoints/$v
   rm -rf "$dst" && mkdir -p "$dst"

@@ -221,8 +221,9 @@ def test_traversable_iou_counts_a_hand_case():
     region = np.array([[1, 1, 1], [1, 1, 0]], bool)  # the last cell is not counted
     inter, union = traversable_iou_counts(pred, true, region)
     assert (inter, union) == (2, 3)
-    # frames pool by cells: (2 + 0) / (3 + 1), not the mean of 2/3 and 0
-    i2, u2 = traversable_iou_counts(~true & region, np.zeros_like(true), region)
-    assert pooled_iou(np.array([inter, 0]), np.array([union, 2])) == pytest.approx(2 / 5)
-    assert (i2, u2) == (0, 2)
+    # a frame predicting exactly the wrong cells: nothing shared, 3 + 2 counted cells
+    i2, u2 = traversable_iou_counts(~true, true, region)
+    assert (i2, u2) == (0, 5)
+    # frames pool by cells: (2 + 0) / (3 + 5), not the mean of 2/3 and 0
+    assert pooled_iou(np.array([inter, i2]), np.array([union, u2])) == pytest.approx(2 / 8)
     assert math.isnan(pooled_iou(np.array([0]), np.array([0])))

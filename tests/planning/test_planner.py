@@ -106,9 +106,11 @@ def test_plan_json_is_strict_and_complete():
     assert data["status"] == "ok" and data["chosen"] == plan.chosen
     assert len(data["paths"]) == len(plan.trajectories)
     assert data["paths"][0]["confidence"] is None  # straight has no confidence
+    assert data["paths"][0]["offwalk"] is None  # nor a predicted grid
     assert set(data["paths"][0]) == {
         "waypoints",
         "confidence",
+        "offwalk",
         "clear_length_m",
         "path_length_m",
         "blocked",
