@@ -30,7 +30,6 @@ from mtgnav.generators.api import TraversabilityGrid
 from mtgnav.metrics import local_non_traversable_paths
 from mtgnav.world.grid import GridFrame
 
-
 OFFWALK_STEP = 0.1  # [m] path sampling of the off-walkway share (an eighth of a 0.8 m cell)
 
 
