@@ -8,8 +8,8 @@ difference says whether A is ahead: an interval that holds 0 is no measurable di
 (the same world draws for both methods) removes the share of the spread that the worlds' own
 difficulty causes, so this interval is narrower than comparing the two methods' own intervals.
 
-Run: ``python benchmarks/paired_difference.py out/eval-fresh/results.json --pair mtg-mtg1
---pair "mtg + refined-mtg"``.
+Run: ``python benchmarks/paired_difference.py out/eval-fresh/results.json --pair mtg,mtg1
+--pair "mtg + refined,mtg"``.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def paired_interval(
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("results", help="results.json of one mtgnav eval run")
-    ap.add_argument("--pair", action="append", required=True, help="A-B (method names)")
+    ap.add_argument("--pair", action="append", required=True, help="A,B (two method names)")
     ap.add_argument("--resamples", type=int, default=2000)
     args = ap.parse_args()
     with open(args.results) as f:
@@ -63,7 +63,7 @@ def main() -> None:
     print("| A - B | metric | difference | 95% interval (paired world bootstrap) |")
     print("|---|---|---|---|")
     for pair in args.pair:
-        a, b = pair.rsplit("-", 1)
+        a, b = pair.split(",", 1)
         for metric in METRICS:
             d, lo, hi = paired_interval(records, a, b, metric, args.resamples)
             print(f"| {a} - {b} | {metric} | {d:+.4f} | [{lo:+.4f}, {hi:+.4f}] |")
