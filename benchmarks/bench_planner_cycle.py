@@ -3,7 +3,7 @@
 A cycle: with "1 new cloud", the streaming step a robot runs at the lidar's rate (``add_scan`` of
 one new cloud, binned on arrival, then ``plan`` on the history of 3 scans); with "3 clouds",
 ``plan_clouds`` on 3 clouds (all 3 binned). Scenes: the real Hesai XT16 room scan
-(``/work/shared/data/real_scans``, turned a little per step) and a simulated street (``bench_onnx``:
+(``tests/data/real_scans``, turned a little per step) and a simulated street (``bench_onnx``:
 ground, facades, trees; N x 4 clouds). Backends: the shipped ``mtg`` with torch and with ONNX
 Runtime, 1 thread. Stages (``Plan.cpu_ms``): binning, history (the observation assembled and
 checked), model, safety (visible obstacles and the path check), choice.
@@ -39,7 +39,7 @@ from mtgnav.sensors.pointcloud import as_points  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_onnx import GOAL, VELOCITY, street_clouds  # noqa: E402
 
-XT16 = Path(__file__).parents[1] / "../shared/data/real_scans/hesai_xt16_1732848128093928016.pcd"
+XT16 = Path(__file__).parents[1] / "tests/data/real_scans/hesai_xt16_1732848128093928016.pcd"
 STAGES = ("binning", "history", "model", "safety", "choice")
 _REF: dict[str, np.ndarray] = {}  # the reference's inputs, made on first use
 

@@ -25,7 +25,7 @@ from mtgnav.world.procedural import CampusConfig, generate_campus
 from mtgnav.world.scene import build_scene
 
 GOLDEN = Path(__file__).parent / "data" / "planner_golden.npz"
-XT16 = Path(__file__).parents[2] / "../shared/data/real_scans/hesai_xt16_1732848128093928016.pcd"
+XT16 = Path(__file__).parents[1] / "data/real_scans/hesai_xt16_1732848128093928016.pcd"
 SENSOR = SensorSpec()
 GENERATORS = ("mtg", "geometric", "straight")
 CAMPUS_V, CAMPUS_W = 1.0, 0.25  # [m/s], [rad/s]

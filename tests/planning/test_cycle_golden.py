@@ -5,15 +5,13 @@ a wall)."""
 
 import numpy as np
 import pytest
-from cycle_scenes import FIELDS, GOLDEN, SCENES, XT16, flatten
+from cycle_scenes import FIELDS, GOLDEN, SCENES, flatten
 
 GOLD = np.load(GOLDEN)
 
 
 @pytest.mark.parametrize("scene", sorted(SCENES))
 def test_plans_equal_the_golden(scene):
-    if scene == "xt16" and not XT16.exists():
-        pytest.skip("../shared/data/real_scans is not beside the repo")
     got = flatten(scene, SCENES[scene]())
     expected = sorted(k for k in GOLD.files if k.startswith(f"{scene}/"))
     assert sorted(got) == expected

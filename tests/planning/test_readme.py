@@ -3,8 +3,6 @@
 import re
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[2]
 MARKER = "<!-- planner-example:"
 
@@ -23,10 +21,6 @@ def test_readme_planner_example_is_ten_lines():
     assert len(lines) <= 11  # ten lines of planning, plus the numpy import
 
 
-@pytest.mark.skipif(
-    not (ROOT / "../shared/data/real_scans").exists(),
-    reason="../shared/data/real_scans is not beside the repo",
-)
 def test_readme_planner_example_runs(monkeypatch, capsys):
     monkeypatch.chdir(ROOT)
     exec(compile(readme_example(), "README.md", "exec"), {})

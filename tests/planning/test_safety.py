@@ -20,7 +20,7 @@ from mtgnav.sensors.synthetic import box_observation
 from mtgnav.spec import SensorSpec, TaskSpec
 
 SENSOR, TASK = SensorSpec(), TaskSpec()
-XT16 = Path("../shared/data/real_scans/hesai_xt16_1732848128093928016.pcd")
+XT16 = Path(__file__).parents[1] / "data/real_scans/hesai_xt16_1732848128093928016.pcd"
 GENERATORS = ["mtg", "mtg1", "dlow", "cvae", "geometric", "library", "straight", "random"]
 WALL_X = 4.0
 WALL = (WALL_X, WALL_X + 0.3, -25.0, 25.0, 2.0)  # a wall across the view, 4 m ahead
@@ -97,7 +97,6 @@ def test_open_street_keeps_every_path_clear(name):
     assert plan.status == "ok"
 
 
-@pytest.mark.skipif(not XT16.exists(), reason="../shared/data/real_scans is not beside the repo")
 @pytest.mark.parametrize("name", ["mtg", "geometric", "straight"])
 def test_real_room_scan_leaves_no_path_reported_clear_through_its_walls(name):
     planner = Planner(name)

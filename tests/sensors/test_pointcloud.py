@@ -22,7 +22,7 @@ from mtgnav.sensors.synthetic import box_observation
 from mtgnav.spec import SensorSpec
 
 SENSOR = SensorSpec()
-XT16 = Path("../shared/data/real_scans/hesai_xt16_1732848128093928016.pcd")
+XT16 = Path(__file__).parents[1] / "data/real_scans/hesai_xt16_1732848128093928016.pcd"
 BOXES = [(6.0, 7.0, -4.0, 4.0, 2.0), (3.0, 3.5, 2.0, 3.0, 1.0)]
 
 
@@ -241,7 +241,6 @@ def test_too_few_returns_flag_the_scan(sim_scan):
     assert not cloud_to_scan(pts, SENSOR).low_returns
 
 
-@pytest.mark.skipif(not XT16.exists(), reason="../shared/data/real_scans is not beside the repo")
 def test_real_hesai_xt16_scan():
     out = cloud_to_scan(XT16, SENSOR)
     assert out.n_points == 26287
