@@ -81,6 +81,62 @@ def test_pairwise_broadcasts_over_batch():
     assert d[2, 1, 3] == pytest.approx(average_hausdorff(a[2, 1], b[2, 3]))
 
 
+# ---------------------------------------------------------------- hand-worked cases
+
+
+def test_hausdorff_of_a_3_4_5_case_worked_by_hand():
+    a = [[0.0, 0.0], [3.0, 4.0]]
+    b = [[0.0, 0.0], [0.0, 4.0], [6.0, 8.0]]
+    # a -> b: (0,0) meets (0,0): 0; (3,4) is 5, 3 and 5 from b's points: 3. Mean 1.5.
+    # b -> a: (0,0): 0; (0,4) is 4 and 3 from a's points: 3; (6,8) is 10 and 5: 5. Mean 8/3.
+    assert average_hausdorff(a, b) == pytest.approx((1.5 + 8.0 / 3.0) / 2.0, abs=1e-12)
+
+
+def test_coverage_of_two_offset_sets_worked_by_hand():
+    gt = np.stack([line(0.0), line(4.0)])
+    gen = np.stack([line(1.0), line(2.5), line(-7.0)])
+    # gt y=0: nearest gen y=1 at 1 m; gt y=4: nearest y=2.5 at 1.5 m.
+    assert coverage_rate(gt, gen) == pytest.approx((math.exp(-1.0) + math.exp(-1.5)) / 2)
+    # with the y=2.5 path gone, gt y=4 is 3 m from y=1
+    assert coverage_rate(gt, gen[[0, 2]]) == pytest.approx((math.exp(-1.0) + math.exp(-3.0)) / 2)
+
+
+def test_diversity_of_crossing_paths_worked_by_hand():
+    east = np.array([[1.0, 0.0], [2.0, 0.0]])
+    north = np.array([[0.0, 1.0], [0.0, 2.0]])
+    # east -> north: (1,0) is sqrt 2 and sqrt 5 away: sqrt 2; (2,0) is sqrt 5 and sqrt 8: sqrt 5;
+    # the mirror image gives the same, so d_h = (sqrt 2 + sqrt 5) / 2.
+    d = (math.sqrt(2.0) + math.sqrt(5.0)) / 2
+    assert diversity(np.stack([east, north])) == pytest.approx(d, abs=1e-12)
+    # {east, north, east}: ordered pairs 2 x (d, 0, d) -> mean 2d / 3
+    assert diversity(np.stack([east, north, east])) == pytest.approx(2 * d / 3, abs=1e-12)
+
+
+def grass_patch_world() -> SemanticMap:
+    """20 m x 20 m sidewalk, grass on x in [4, 6), y in [12, 20) (map frame), 0.1 m cells."""
+    cls = np.full((200, 200), int(Cls.SIDEWALK), np.uint8)
+    cls[120:200, 40:60] = int(Cls.GRASS)
+    return SemanticMap(cls, 0.1, (0.0, 0.0))
+
+
+def test_non_traversable_rate_of_an_l_shaped_path_worked_by_hand():
+    # The robot at (2, 10) faces east. The L path runs 3.5 m forward to (5.5, 10) in the map,
+    # then 8 m left (north) to (5.5, 18), inside the grass patch from y = 12 on.
+    pose = np.array([2.0, 10.0, 0.0])
+    l_path = np.array([[1.0, 0.0], [2.0, 0.0], [3.5, 0.0], [3.5, 4.0], [3.5, 8.0]])
+    # forward leg 3.5 m on sidewalk; left leg 8 m, of which y in [12, 18] (6 m) on grass
+    straight_path = np.array([[1.0, -2.0], [2.0, -2.0], [3.0, -2.0], [3.5, -2.0], [4.0, -2.0]])
+    trajs = np.stack([l_path, straight_path])
+    nt = non_traversable(trajs, pose, grass_patch_world(), "sidewalk", step=0.01)
+    share_l = 6.0 / (3.5 + 8.0)
+    assert nt.rate == pytest.approx((share_l + 0.0) / 2, abs=2e-3)
+    assert nt.length == pytest.approx(3.5 + 8.0 + math.hypot(1.0, 2.0) + 3.0, abs=1e-9)
+    assert nt.class_length[int(Cls.GRASS)] == pytest.approx(6.0, abs=0.02)
+    assert nt.class_length.sum() == pytest.approx(6.0, abs=0.02)
+    # grass is ground an off-road robot drives on
+    assert non_traversable(trajs, pose, grass_patch_world(), "offroad", step=0.01).rate == 0.0
+
+
 # ---------------------------------------------------------------- densify
 
 
