@@ -132,6 +132,17 @@ class ScanRecord:
     people: np.ndarray
 
 
+class RunListener(Protocol):
+    """What sees a run as it happens (e.g. ``foxglove.LiveView``): every true pose (3,) at
+    its time [s], starting with the start pose, every scan and every plan."""
+
+    def on_pose(self, t: float, pose: np.ndarray) -> None: ...
+
+    def on_scan(self, scan: ScanRecord) -> None: ...
+
+    def on_plan(self, plan: PlanRecord) -> None: ...
+
+
 @dataclass
 class NavRun:
     """What happened in one run.
@@ -272,6 +283,7 @@ def navigate(
     crowd: Crowd | None = None,
     route: Route | None = None,
     localisation: Localisation | None = None,
+    listener: RunListener | None = None,
 ) -> NavRun:
     """Drive from ``start`` = (x, y, yaw) to ``goal`` = (x, y) (map frame).
 
@@ -284,7 +296,8 @@ def navigate(
     ``record`` keeps every scan (returns and nearby pedestrians) for the GIF and MCAP.
     ``crowd`` replaces the seed's pedestrians (a scripted scene). ``route``: a coarse route for
     the navigator (``Route``). ``localisation``: the pose the robot believes (reset with
-    ``seed``, updated on every odometry tick); None: the true pose.
+    ``seed``, updated on every odometry tick); None: the true pose. ``listener`` sees every
+    pose, scan and plan as it happens (``RunListener``).
     """
     cfg = cfg or NavConfig()
     nav = planner if isinstance(planner, Navigator) else Navigator(planner, cfg.navigator)
@@ -330,6 +343,8 @@ def navigate(
     pursuit, path_id = None, -1
     outcome = None
     bar = tqdm(total=round(timeout), desc="simulated s", unit="s", disable=not progress)
+    if listener is not None:
+        listener.on_pose(0.0, poses[0])
     k = 0
     while outcome is None:
         t = k * dt
@@ -349,9 +364,13 @@ def navigate(
             nav.add_scan(scan, t)
             if privileged is not None:
                 privileged.observe(pose, goal_a)
-            if record:
+            if record or listener is not None:
                 near = people[np.hypot(*(people[:, :2] - pose[:2]).T) < 40.0][:, :3]
-                scans.append(ScanRecord(t, pose, _scan_points(scan), near))
+                kept = ScanRecord(t, pose, _scan_points(scan), near)
+                if record:
+                    scans.append(kept)
+                if listener is not None:
+                    listener.on_scan(kept)
         cmd = nav.step(believed, t, goal_a)
         statuses[cmd.status] = statuses.get(cmd.status, 0) + 1
         if cmd.plan is not None:
@@ -360,6 +379,8 @@ def navigate(
                            cmd.plan_status, cmd.committed, cmd.plan_ms, cmd.status,
                            dict(cmd.plan.timings_ms))
             )  # fmt: skip
+            if listener is not None:
+                listener.on_plan(plans[-1])
         if cmd.status == "stuck":
             outcome = "stuck"
             break
@@ -378,6 +399,8 @@ def navigate(
         revisits.add(xy, distance, moved)
         times.append(t)
         poses.append(state[:3].copy())
+        if listener is not None:
+            listener.on_pose(t, poses[-1])
         if k % round(cfg.sim_rate) == 0:
             bar.update()
         c = int(world.map.lookup(xy))
