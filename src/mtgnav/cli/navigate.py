@@ -46,6 +46,7 @@ def cmd_navigate(args: argparse.Namespace) -> int:
         result = replay_pair_command(
             args.pair, row, args.out, args.worlds, args.pairs, args.seed, args.data,
             args.config, args.set, args.replan_hz, quick=args.quick, overwrite=args.overwrite,
+            live=args.live,
         )  # fmt: skip
     else:
         if args.world is None:
@@ -56,7 +57,7 @@ def cmd_navigate(args: argparse.Namespace) -> int:
             args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz,
             0 if args.seed is None else args.seed, args.config, args.set, route=args.route,
             origin=args.origin, goal_latlon=args.goal_latlon, gnss=args.gnss,
-            overwrite=args.overwrite,
+            overwrite=args.overwrite, live=args.live,
         )  # fmt: skip
     r = result["run"]
     print(
@@ -143,6 +144,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     nav.add_argument("--goal-latlon", type=pair, metavar="LAT,LON", help="goal in lat/lon [deg]")
     nav.add_argument(
         "--gnss", action="store_true", help="the robot's pose from GNSS fused with odometry"
+    )
+    nav.add_argument(
+        "--live",
+        type=int,
+        nargs="?",
+        const=8765,
+        metavar="PORT",
+        help="serve the run live to Foxglove while it drives (WebSocket on 127.0.0.1:PORT, "
+        "default 8765, 0: any free port; Foxglove: Open connection)",
     )
     _navigate_options(nav)
     nav.set_defaults(func=cmd_navigate)

@@ -8,10 +8,12 @@ representative success (median SPL) and one failure (of the most frequent kind) 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +41,7 @@ from mtgnav.navigation.benchmark import (
     run_row,
 )
 from mtgnav.navigation.benchmark import _world as bench_world
-from mtgnav.navigation.foxglove import write_mcap
+from mtgnav.navigation.foxglove import LiveView, write_mcap
 from mtgnav.navigation.gnss import GnssConfig, GnssLocalisation
 from mtgnav.navigation.loop import NavConfig, NavRun, navigate
 from mtgnav.navigation.render import render_gif
@@ -89,6 +91,7 @@ def navigate_command(
     goal_latlon: tuple[float, float] | None = None,
     gnss: bool = False,
     overwrite: bool = False,
+    live: int | None = None,
 ) -> dict[str, Any]:
     """One run in a world raised with ``settings`` (default ``WorldSettings()``); without
     ``start`` and ``goal`` a reachable pair 50-150 m apart is drawn from ``seed`` (which also
@@ -101,7 +104,8 @@ def navigate_command(
     ``gnss``: the robot knows its pose from GNSS fused with odometry, not exactly.
 
     Earlier outputs in ``out`` are refused unless ``overwrite`` (which removes them first); a
-    failed write (a full disk) leaves none of them.
+    failed write (a full disk) leaves none of them. ``live``: serve the run to Foxglove on this
+    localhost port while it drives (``foxglove.LiveView``; 0: any free port).
     """
     geo = GeoOrigin.parse(origin) if origin is not None else None
     if goal_latlon is not None:
@@ -143,7 +147,7 @@ def navigate_command(
     if route is not None:
         options |= {"route"}
     return _drive_one(nav_world, world, planner, pair, cfg, out_dir, progress,
-                      options=options, route=route_file, geo=geo)  # fmt: skip
+                      options=options, route=route_file, geo=geo, live=live)  # fmt: skip
 
 
 def _with_replan_hz(cfg: NavConfig, replan_hz: float) -> NavConfig:
@@ -166,19 +170,28 @@ def _drive_one(
     geo: GeoOrigin | None = None,
     degrade: DegradeConfig | None = None,
     gnss: GnssConfig | None = None,
+    live: int | None = None,
 ) -> dict[str, Any]:
     """One recorded run of ``planner`` on ``pair``; writes run.json, .gif, .mcap to ``out_dir``.
 
     ``options`` (a benchmark row's): "route" follows ``route``, or the pair's degraded route
-    (``degrade``) when None; "gnss" localises with GNSS and odometry (``gnss``).
+    (``degrade``) when None; "gnss" localises with GNSS and odometry (``gnss``). ``live``: a
+    localhost port to serve the run on to Foxglove as it drives.
     """
     fallback = None
     if "route" in options and route is None:
         route, fallback = pair_route(walkway_graph(nav_world), pair, degrade or DegradeConfig())
     localisation = GnssLocalisation(gnss) if "gnss" in options else None
-    run = navigate(nav_world, make_planner(planner, nav_world), pair.start, pair.goal, cfg,
-                   pair.seed, shortest=pair.shortest, record=out_dir is not None,
-                   progress=progress, route=route, localisation=localisation)  # fmt: skip
+    loaded = make_planner(planner, nav_world)
+    with contextlib.ExitStack() as stack:
+        view = None
+        if live is not None:
+            view = stack.enter_context(LiveView(nav_world, pair.goal, port=live))
+            print(f"serving the run live on ws://127.0.0.1:{view.port} (Foxglove: Open "
+                  "connection)", file=sys.stderr, flush=True)  # fmt: skip
+        run = navigate(nav_world, loaded, pair.start, pair.goal, cfg, pair.seed,
+                       shortest=pair.shortest, record=out_dir is not None, progress=progress,
+                       route=route, localisation=localisation, listener=view)  # fmt: skip
     name = "+".join([planner, *sorted(options)])
     result = {
         **(extra or {}),
@@ -221,12 +234,14 @@ def replay_pair_command(
     progress: bool = True,
     quick: bool = False,
     overwrite: bool = False,
+    live: int | None = None,
 ) -> dict[str, Any]:
     """Rerun pair ``index`` of the benchmark given by the same ``--worlds`` / ``--data`` /
     ``--quick``, ``--pairs``, ``--seed``, config and overrides: the same world, start, goal,
     run seed (pedestrians, noise) and thread pinning, so the run repeats the benchmark's
     exactly. ``planner`` is a benchmark row ("mtg+route+gnss": its degraded route and GNSS too).
-    Earlier outputs in ``out`` are refused unless ``overwrite``."""
+    Earlier outputs in ``out`` are refused unless ``overwrite``; ``live``: a localhost port to
+    serve the run on to Foxglove as it drives."""
     base, options = parse_row(planner)
     cfg, sources = _benchmark_setup(data, worlds, pairs, quick, seed, replan_hz, config, sets)
     if quick:
@@ -242,7 +257,7 @@ def replay_pair_command(
     out_dir = writable_dir(out) if out is not None else None
     extra = {"pair": index, "benchmark_seed": cfg.seed}
     return _drive_one(nav_world, source.name, base, pair, cfg.nav, out_dir, progress, extra,
-                      options, degrade=cfg.degrade, gnss=cfg.gnss)  # fmt: skip
+                      options, degrade=cfg.degrade, gnss=cfg.gnss, live=live)  # fmt: skip
 
 
 def _benchmark_setup(

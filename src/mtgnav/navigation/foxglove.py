@@ -36,7 +36,7 @@ from foxglove import messages as fm
 from mtgnav._io import atomic_path
 from mtgnav.config import ConfigError
 from mtgnav.navigation.loop import NavRun, PlanRecord, ScanRecord
-from mtgnav.navigation.world import NavWorld
+from mtgnav.navigation.world import NavigationError, NavWorld
 from mtgnav.world.classes import CLASS_COLORS
 from mtgnav.world.grid import to_map_frame
 
@@ -334,9 +334,14 @@ class LiveView:
         self.cfg = cfg or McapConfig()
         self.build = RunMessages(world, goal, self.cfg)
         self.out = FoxgloveLog()
-        self.server = foxglove.start_server(
-            name="mtgnav", host=host, port=port, context=self.out.context
-        )
+        if not 0 <= port <= 65535:
+            raise NavigationError(f"--live {port}: a port is 0 (any free one) to 65535")
+        try:
+            self.server = foxglove.start_server(
+                name="mtgnav", host=host, port=port, context=self.out.context
+            )
+        except RuntimeError as e:  # FoxgloveError: the port is taken or may not be bound
+            raise NavigationError(f"--live {port}: cannot serve on {host}:{port} ({e})") from e
         self.poses: list[np.ndarray] = []
         self.out.log(self.build.start())
 
