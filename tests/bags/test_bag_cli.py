@@ -1,10 +1,16 @@
-"""`mtgnav bag info`, `mtgnav bag plan` and `mtgnav data from-bag` from the command line."""
+"""`mtgnav bag info`, `mtgnav bag plan` (with `--live`: served to Foxglove as it plans) and
+`mtgnav data from-bag` from the command line."""
+
+import socket
 
 import pytest
 
 from mtgnav.bags import BagReader
 from mtgnav.cli import main
 from mtgnav.data.format import read_manifest
+from mtgnav.planning import Planner
+from mtgnav.planning.foxglove import BagLiveView
+from mtgnav.planning.replay import ReplayConfig, replay_bag
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
 from mtgnav.world.io import save_semantic_map
@@ -59,3 +65,27 @@ def test_data_from_bag_builds_a_dataset(recorded, tmp_path, capsys):
     assert man["settings"]["source"]["kind"] == "bag"
     assert man["counts"]["samples"] > 0 and len(man["splits"]["train"]) >= 1
     assert "time blocks" in capsys.readouterr().out
+
+
+def test_bag_plan_live_serves_each_cloud_and_plan_and_frees_the_port(recorded, tmp_path, capsys):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    args = ["bag", "plan", str(recorded / "drive.bag"), "--cloud-topic", "/velodyne_points"]
+    args += ["--odom-topic", "/odom", "--out", str(tmp_path / "plans.bag")]
+    args += ["--generator", "straight", "--live", str(port)]
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    assert f"serving the replay live on ws://127.0.0.1:{port}" in captured.err
+    assert "43 plans from 45 clouds" in captured.out
+    with pytest.raises(OSError):  # the server stopped with the replay
+        socket.create_connection(("127.0.0.1", port), timeout=2).close()
+    # what it served: every cloud and every plan, on the Foxglove schemas
+    planner = Planner("straight")
+    cfg = ReplayConfig(cloud_topic="/velodyne_points", odom_topic="/odom")
+    with BagLiveView(0) as view:
+        summary = replay_bag(
+            recorded / "drive.bag", tmp_path / "again.bag", planner, cfg, live=view
+        )
+    assert summary.clouds == 45 and summary.bad_clouds == 0 and summary.plans == 43
+    assert view.out.counts == {"/lidar": 45, "/paths": 43, "/plan": 43}

@@ -17,7 +17,7 @@ from mtgnav.navigation import NavConfig, navigate
 from mtgnav.navigation.benchmark import make_planner
 from mtgnav.navigation.commands import navigate_command
 from mtgnav.navigation.foxglove import TOPICS, LiveView
-from mtgnav.navigation.world import NavigationError
+from mtgnav.planning.foxglove import LiveServerError
 from mtgnav.world.io import save_semantic_map
 
 SUBPROTOCOL = "foxglove.sdk.v1"
@@ -147,11 +147,11 @@ def test_a_taken_port_is_refused_by_name(lane, tmp_path):
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        with pytest.raises(NavigationError, match=rf"--live {port}: cannot serve on 127.0.0.1"):
+        with pytest.raises(LiveServerError, match=rf"--live {port}: cannot serve on 127.0.0.1"):
             navigate_command(str(tmp_path / "lane.yaml"), "straight", None, (5.0, 6.0, 0.0),
                              (20.0, 6.0), settings=settings(), progress=False,
                              live=port)  # fmt: skip
-    with pytest.raises(NavigationError, match="--live 70000: a port is 0"):
+    with pytest.raises(LiveServerError, match="--live 70000: a port is 0"):
         LiveView(lane, (20.0, 6.0), port=70000)
 
 

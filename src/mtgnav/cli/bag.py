@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
 from pathlib import Path
 
-from mtgnav.cli.options import bag_input_options, odom_topic, pair
+from mtgnav.cli.options import bag_input_options, live_option, odom_topic, pair
 
 
 def cmd_bag_info(args: argparse.Namespace) -> int:
@@ -37,7 +39,14 @@ def cmd_bag_plan(args: argparse.Namespace) -> int:
     )
     backend = "onnx" if str(args.generator).endswith(".onnx") else "torch"
     planner = Planner(args.generator, backend=backend)
-    summary = replay_bag(args.bag, args.out, planner, cfg, overwrite=args.overwrite)
+    with contextlib.ExitStack() as stack:
+        live = None
+        if args.live is not None:
+            from mtgnav.planning.foxglove import BagLiveView
+
+            live = stack.enter_context(BagLiveView(args.live))
+            print(f"serving the replay live on ws://127.0.0.1:{live.port}", file=sys.stderr)
+        summary = replay_bag(args.bag, args.out, planner, cfg, args.overwrite, live)
     print(f"wrote {summary.line()}")
     return 0
 
@@ -107,4 +116,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument("--no-clouds", action="store_true", help="do not copy the clouds")
     q.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    live_option(q, "each cloud and plan as the replay makes it")
     q.set_defaults(func=cmd_bag_plan)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mtgnav.cli.options import numbers, pair, pose
+from mtgnav.cli.options import live_option, numbers, pair, pose
 
 
 def _navigate_options(q: argparse.ArgumentParser) -> None:
@@ -145,15 +145,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     nav.add_argument(
         "--gnss", action="store_true", help="the robot's pose from GNSS fused with odometry"
     )
-    nav.add_argument(
-        "--live",
-        type=int,
-        nargs="?",
-        const=8765,
-        metavar="PORT",
-        help="serve the run live to Foxglove while it drives (WebSocket on 127.0.0.1:PORT, "
-        "default 8765, 0: any free port; Foxglove: Open connection)",
-    )
+    live_option(nav, "the run while it drives")
     _navigate_options(nav)
     nav.set_defaults(func=cmd_navigate)
     nsub = nav.add_subparsers(dest="navigate_command", metavar="SUBCOMMAND")

@@ -84,6 +84,19 @@ def bag_input_options(q: argparse.ArgumentParser) -> None:
 NUMBER_LIST = re.compile(r"-[0-9.]+(?:[eE][-+]?[0-9]+)?(?:,[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)+")
 
 
+def live_option(q: argparse.ArgumentParser, what: str) -> None:
+    """``--live [PORT]``: serve ``what`` to Foxglove as it happens (default port 8765)."""
+    q.add_argument(
+        "--live",
+        type=int,
+        nargs="?",
+        const=8765,  # planning.foxglove.DEFAULT_PORT (not imported: the CLI starts light)
+        metavar="PORT",
+        help=f"serve {what} live to Foxglove (WebSocket on 127.0.0.1:PORT, default 8765, 0: "
+        "any free port; in Foxglove: Open connection)",
+    )
+
+
 def value_options(parser: argparse.ArgumentParser) -> set[str]:
     """The option strings, in ``parser`` and its subcommands, whose values are comma lists of
     numbers (``pair``, ``pose``, ``numbers``)."""

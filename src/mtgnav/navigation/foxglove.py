@@ -23,24 +23,33 @@ Log times are the simulation's, from ``start_ns``.
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import foxglove
 import numpy as np
-from foxglove import channels as fc
 from foxglove import messages as fm
 
 from mtgnav._io import atomic_path
 from mtgnav.config import ConfigError
 from mtgnav.navigation.loop import NavRun, PlanRecord, ScanRecord
-from mtgnav.navigation.world import NavigationError, NavWorld
+from mtgnav.navigation.world import NavWorld
+from mtgnav.planning.foxglove import (
+    DEFAULT_PORT,
+    UINT8,
+    FoxgloveLog,
+    Message,
+    entity,
+    path_lines,
+    point_cloud,
+    pose_msg,
+    stamp,
+    status_log,
+    transform,
+)
 from mtgnav.world.classes import CLASS_COLORS
 from mtgnav.world.grid import to_map_frame
-
-FLOAT32, UINT8 = fm.PackedElementFieldNumericType.Float32, fm.PackedElementFieldNumericType.Uint8
 
 
 @dataclass
@@ -76,55 +85,6 @@ TOPICS = {
     "/people": "foxglove.SceneUpdate",
     "/plan": "foxglove.Log",
 }
-CHANNELS = {
-    "foxglove.Grid": fc.GridChannel,
-    "foxglove.FrameTransform": fc.FrameTransformChannel,
-    "foxglove.PoseInFrame": fc.PoseInFrameChannel,
-    "foxglove.PosesInFrame": fc.PosesInFrameChannel,
-    "foxglove.PointCloud": fc.PointCloudChannel,
-    "foxglove.SceneUpdate": fc.SceneUpdateChannel,
-    "foxglove.Log": fc.LogChannel,
-}
-Message = tuple[int, str, object]  # (log time [ns], topic, typed Foxglove message)
-
-
-# ---------------------------------------------------------------- messages
-
-
-def stamp(ns: int) -> fm.Timestamp:
-    return fm.Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
-
-
-def quaternion(yaw: float) -> fm.Quaternion:
-    """Rotation by ``yaw`` [rad] about z."""
-    return fm.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
-
-
-def pose_msg(x: float, y: float, yaw: float, z: float = 0.0) -> fm.Pose:
-    """A pose at (x, y, z) [m] turned by ``yaw`` [rad] about z."""
-    return fm.Pose(position=fm.Vector3(x=x, y=y, z=z), orientation=quaternion(yaw))
-
-
-def _line(points: np.ndarray, color: fm.Color, thickness: float) -> fm.LinePrimitive:
-    return fm.LinePrimitive(
-        type=fm.LinePrimitiveLineType.LineStrip,
-        pose=pose_msg(0.0, 0.0, 0.0),
-        thickness=thickness,
-        scale_invariant=False,
-        points=[fm.Point3(x=float(x), y=float(y), z=0.05) for x, y in points],
-        color=color,
-    )
-
-
-def _entity(eid: str, ns: int, **primitives: list) -> fm.SceneEntity:
-    return fm.SceneEntity(
-        timestamp=stamp(ns),
-        frame_id="map",
-        id=eid,
-        lifetime=fm.Duration(sec=0, nsec=0),
-        frame_locked=False,
-        **primitives,
-    )
 
 
 def map_grid(world: NavWorld, resolution: float, ns: int) -> fm.Grid:
@@ -147,34 +107,6 @@ def map_grid(world: NavWorld, resolution: float, ns: int) -> fm.Grid:
         cell_stride=5,
         fields=[fm.PackedElementField(name=n, offset=i, type=UINT8) for i, n in enumerate(names)],
         data=cells.tobytes(),
-    )
-
-
-def point_cloud(points: np.ndarray, ns: int) -> fm.PointCloud:
-    """``foxglove.PointCloud`` of (N, 4) float32 x, y, z, intensity in frame ``lidar``."""
-    data = np.ascontiguousarray(points, dtype="<f4")
-    names = ["x", "y", "z", "intensity"]
-    return fm.PointCloud(
-        timestamp=stamp(ns),
-        frame_id="lidar",
-        pose=pose_msg(0.0, 0.0, 0.0),
-        point_stride=16,
-        fields=[
-            fm.PackedElementField(name=n, offset=4 * i, type=FLOAT32) for i, n in enumerate(names)
-        ],
-        data=data.tobytes(),
-    )
-
-
-def transform(
-    parent: str, child: str, x: float, y: float, z: float, yaw: float, ns: int
-) -> fm.FrameTransform:
-    return fm.FrameTransform(
-        timestamp=stamp(ns),
-        parent_frame_id=parent,
-        child_frame_id=child,
-        translation=fm.Vector3(x=x, y=y, z=z),
-        rotation=quaternion(yaw),
     )
 
 
@@ -226,54 +158,26 @@ class RunMessages:
             )
             for px, py, r in s.people
         ]
-        people = fm.SceneUpdate(entities=[_entity("people", ns, cylinders=cylinders)])
+        people = fm.SceneUpdate(entities=[entity("people", ns, cylinders=cylinders)])
         return [(ns, "/lidar", point_cloud(s.points[::stride], ns)), (ns, "/people", people)]
 
     def plan(self, p: PlanRecord, route: np.ndarray) -> list[Message]:
         """A plan's paths in the map frame (the chosen one thick and last), the goal, the route
         driven so far (poses (N, 3)) and the plan's status line."""
         ns = self.ns(p.t)
-        lines = []
-        for j, traj in enumerate(p.trajectories):
-            if j == p.chosen:
-                continue
-            q = to_map_frame(np.vstack([np.zeros((1, 2)), traj]), p.pose)
-            red, blue = fm.Color(r=0.85, g=0.3, b=0.3, a=0.8), fm.Color(r=0.2, g=0.5, b=0.9, a=0.8)
-            lines.append(_line(q, red if p.blocked[j] else blue, 0.08))
-        if p.chosen is not None:
-            q = to_map_frame(np.vstack([np.zeros((1, 2)), p.trajectories[p.chosen]]), p.pose)
-            lines.append(_line(q, fm.Color(r=1.0, g=0.0, b=1.0, a=1.0), 0.2))
+        lines = path_lines(p.trajectories, p.chosen, p.blocked, lambda q: to_map_frame(q, p.pose))
         entities = [
-            _entity("paths", ns, lines=lines),
-            _entity("goal", ns, spheres=[self.goal_sphere]),
+            entity("paths", ns, lines=lines),
+            entity("goal", ns, spheres=[self.goal_sphere]),
         ]
         poses = [pose_msg(float(x), float(y), float(yaw)) for x, y, yaw in route]
         text = f"t={p.t:.1f}s {p.status}" + (" (committed)" if p.committed else "")
         text += f" chosen={p.chosen} latency={p.latency_ms:.1f}ms"
-        log = fm.Log(
-            timestamp=stamp(ns), level=fm.LogLevel.Info, message=text, name="planner", line=0
-        )
         return [
             (ns, "/paths", fm.SceneUpdate(entities=entities)),
             (ns, "/route", fm.PosesInFrame(timestamp=stamp(ns), frame_id="map", poses=poses)),
-            (ns, "/plan", log),
+            (ns, "/plan", status_log(text, ns)),
         ]
-
-
-class FoxgloveLog:
-    """The run's typed channels on a ``foxglove.Context`` of their own (sinks attach to it)."""
-
-    def __init__(self) -> None:
-        self.context = foxglove.Context()
-        self.channels = {
-            topic: CHANNELS[schema](topic, context=self.context) for topic, schema in TOPICS.items()
-        }
-        self.counts = dict.fromkeys(TOPICS, 0)
-
-    def log(self, messages: list[Message]) -> None:
-        for ns, topic, msg in messages:
-            self.channels[topic].log(msg, log_time=ns)
-            self.counts[topic] += 1
 
 
 def run_messages(
@@ -305,7 +209,7 @@ def write_mcap(
     cfg = cfg or McapConfig()
     if not run.scans:
         raise ValueError("write_mcap needs a recorded run (navigate(..., record=True))")
-    out = FoxgloveLog()
+    out = FoxgloveLog(TOPICS)
     with atomic_path(path) as tmp:
         writer = foxglove.open_mcap(tmp, allow_overwrite=True, context=out.context)
         try:
@@ -327,21 +231,14 @@ class LiveView:
         self,
         world: NavWorld,
         goal: tuple[float, float],
-        port: int = 8765,
+        port: int = DEFAULT_PORT,
         host: str = "127.0.0.1",
         cfg: McapConfig | None = None,
     ) -> None:
         self.cfg = cfg or McapConfig()
         self.build = RunMessages(world, goal, self.cfg)
-        self.out = FoxgloveLog()
-        if not 0 <= port <= 65535:
-            raise NavigationError(f"--live {port}: a port is 0 (any free one) to 65535")
-        try:
-            self.server = foxglove.start_server(
-                name="mtgnav", host=host, port=port, context=self.out.context
-            )
-        except RuntimeError as e:  # FoxgloveError: the port is taken or may not be bound
-            raise NavigationError(f"--live {port}: cannot serve on {host}:{port} ({e})") from e
+        self.out = FoxgloveLog(TOPICS)
+        self.server = self.out.serve(port, host)
         self.poses: list[np.ndarray] = []
         self.out.log(self.build.start())
 

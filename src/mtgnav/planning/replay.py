@@ -30,6 +30,7 @@ import os
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -53,6 +54,9 @@ from mtgnav.planning.navigator import Navigator
 from mtgnav.planning.planner import Planner
 from mtgnav.sensors.pointcloud import PointCloudError
 from mtgnav.world.grid import to_robot_frame
+
+if TYPE_CHECKING:
+    from mtgnav.planning.foxglove import BagLiveView
 
 STRING_TYPE = "std_msgs/msg/String"
 LIDAR_ODOMETRY_WARNING = (
@@ -150,8 +154,10 @@ def replay_bag(
     planner: Planner,
     cfg: ReplayConfig | None = None,
     overwrite: bool = False,
+    live: BagLiveView | None = None,
 ) -> ReplaySummary:
-    """Replay ``bag_path`` through ``planner`` and write the plans to the bag ``out``."""
+    """Replay ``bag_path`` through ``planner`` and write the plans to the bag ``out``; ``live``
+    also serves each cloud and plan to Foxglove as it comes."""
     cfg = cfg or ReplayConfig()
     bag_path, out = Path(bag_path), Path(out)
     src, dst = bag_path.resolve(), out.resolve()
@@ -210,6 +216,8 @@ def replay_bag(
                 except HistoryError:
                     summary.bad_clouds += 1  # a cloud not after the previous one
                     continue
+                if live is not None:
+                    live.on_cloud(cloud.points, cloud.stamp_ns, cloud.frame_id)
                 info: dict = {}
                 if nav is None:
                     try:
@@ -248,6 +256,16 @@ def replay_bag(
                     plan.blocked if nav is None else cmd.vetoed,
                 )
                 w.write(cfg.markers_topic, MARKERS_TYPE, markers, bag_ns)
+                if live is not None:
+                    live.on_plan(
+                        plan.trajectories,
+                        plan.chosen if nav is None else cmd.chosen,
+                        plan.blocked if nav is None else cmd.vetoed,
+                        plan.status if nav is None else cmd.status,
+                        cloud.stamp_ns,
+                        cloud.frame_id,
+                        z,
+                    )
                 record = plan.to_json() | info
                 if estimated is not None:
                     record["warnings"] = [*record["warnings"], LIDAR_ODOMETRY_WARNING]
