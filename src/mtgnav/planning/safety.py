@@ -22,10 +22,17 @@ import numpy as np
 
 from mtgnav.config import ConfigError
 from mtgnav.generators.perception import PerceptionConfig, past_poses
-from mtgnav.planning import _kernels
 from mtgnav.sensors.scan import Observation
 from mtgnav.spec import LidarGeometry, SensorSpec, TaskSpec
 from mtgnav.world.localgrid import LocalGridConfig
+
+
+def _kernels():
+    """The compiled kernels (``planning._kernels``), imported on first use: numba loads with
+    the first check, not when this module is imported."""
+    from mtgnav.planning import _kernels
+
+    return _kernels
 
 
 @dataclass(frozen=True)
@@ -140,7 +147,7 @@ class SafetyCheck:
             [poses[:, 0], poses[:, 1], np.cos(poses[:, 2]), np.sin(poses[:, 2])]
         )
         ranges = obs.ranges.reshape(n_scans, -1)
-        self._n = _kernels.visible_obstacles(
+        self._n = _kernels().visible_obstacles(
             ranges, self._dirs, frames, self._params, self._grid, self._pts, self._zbuf,
             self._flat, self._zmin, self._row_min, self._counts, self._hist, self._out,
         )  # fmt: skip
@@ -205,7 +212,7 @@ class _Buckets:
         if len(obstacles) > len(self.order):
             self.order = np.empty(max(len(obstacles), 2 * len(self.order)), np.int64)
         grid = np.array([lo[0], lo[1], side, h, w], float)
-        _kernels.bucket(obstacles, len(obstacles), grid, self.start, self.order)
+        _kernels().bucket(obstacles, len(obstacles), grid, self.start, self.order)
         return grid
 
 
@@ -227,7 +234,7 @@ def _clearance(
         return total.copy(), total, np.zeros(len(trajs))
     grid = buckets.fill(obstacles, trajs, float(radius))
     hit = np.empty(w.shape, bool)
-    _kernels.hits(
+    _kernels().hits(
         pts, obstacles, grid, buckets.start, buckets.order, float(radius), first_only, hit
     )
     any_hit = hit.any(axis=1)

@@ -195,8 +195,13 @@ def bin_cells(xyz, src, rng, ring, n_in, half_fov, resolution, n_cols, wrap, bes
             col = np.int64(np.floor((np.arctan2(y, x) + half_fov) / resolution))
         else:
             col = _column(x, y, half_fov, resolution, inv)
-        if wrap:
-            col %= n_cols
+        if wrap:  # col lies within a turn of [0, n_cols): no integer division needed
+            if col >= n_cols:
+                col -= n_cols
+            elif col < 0:
+                col += n_cols
+            if col < 0 or col >= n_cols:
+                col %= n_cols
         elif col < 0 or col >= n_cols:
             continue
         cell = r * n_cols + col
@@ -246,3 +251,84 @@ def fill_scan(xyz, intensity, src, rng, best, pick, missing, reach, neg_tan_down
             ground_z[n_ground] = z
             n_ground += 1
     return n_filled, n_ground
+
+
+@njit(cache=True)
+def _select(a, n, k):
+    """Partially order a[:n] in place so that a[k] is its k-th smallest value (quickselect);
+    returns that value."""
+    lo, hi = 0, n - 1
+    while lo < hi:
+        pivot = a[(lo + hi) // 2]
+        i, j = lo, hi
+        while i <= j:
+            while a[i] < pivot:
+                i += 1
+            while a[j] > pivot:
+                j -= 1
+            if i <= j:
+                a[i], a[j] = a[j], a[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            break
+    return a[k]
+
+
+@njit(cache=True)
+def _ranked(a, n, k, hist):
+    """The k-th and (k + 1)-th smallest of a[:n] (k + 1 < n), by a histogram of a's range
+    (hist (B,) int64 workspace): only the values in the bins of those ranks are selected among,
+    so two passes over ``a`` and a few over a handful. a[:n] is reordered."""
+    lo, hi = a[0], a[0]
+    for i in range(n):
+        lo, hi = min(lo, a[i]), max(hi, a[i])
+    if lo == hi:
+        return lo, lo
+    n_bins = hist.shape[0]
+    scale = n_bins / (hi - lo)  # (x - lo) * scale rises with x: bins keep the values' order
+    hist[:] = 0
+    for i in range(n):
+        hist[min(np.int64((a[i] - lo) * scale), n_bins - 1)] += 1
+    below, first = 0, 0
+    while below + hist[first] <= k:
+        below += hist[first]
+        first += 1
+    last, upto = first, below + hist[first]
+    while upto <= k + 1:
+        last += 1
+        upto += hist[last]
+    m = 0
+    for i in range(n):  # gather the values of bins first..last at the front
+        b = min(np.int64((a[i] - lo) * scale), n_bins - 1)
+        if first <= b <= last:
+            a[m], a[i] = a[i], a[m]
+            m += 1
+    v0 = _select(a, m, k - below)
+    v1 = a[k - below + 1]
+    for i in range(k - below + 2, m):
+        v1 = min(v1, a[i])
+    return v0, v1
+
+
+@njit(cache=True)
+def percentile(a, n, q, hist):
+    """``np.percentile(a[:n], q)`` (method "linear", no NaN) by selection (``_ranked``);
+    reorders a[:n]."""
+    v = (n - 1) * (q / 100.0)
+    if v >= n - 1:
+        top = a[0]
+        for i in range(n):
+            top = max(top, a[i])
+        return top
+    prev = np.floor(v)
+    gamma = v - prev
+    lo, hi = _ranked(a, n, np.int64(prev), hist)
+    diff = hi - lo
+    if gamma >= 0.5:
+        return hi - diff * (1 - gamma)
+    return lo + diff * gamma

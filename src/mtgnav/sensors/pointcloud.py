@@ -52,7 +52,6 @@ from typing import NamedTuple
 import numpy as np
 
 from mtgnav.config import ConfigError
-from mtgnav.sensors import _binning
 from mtgnav.sensors.scan import ObservationError, Scan, describe
 from mtgnav.spec import LidarGeometry, SensorSpec
 
@@ -331,6 +330,7 @@ class _Workspace(threading.local):
             self.rng = np.empty(self.points, np.float64)
             self.ring = np.empty(self.points, np.int64)
             self.ground = np.empty(self.points, np.float64)
+            self.hist = np.empty(_PERCENTILE_BINS, np.int64)
         if n_cells != self.cells:
             self.cells = n_cells
             self.best = np.empty(n_cells, np.float64)
@@ -339,6 +339,7 @@ class _Workspace(threading.local):
 
 
 _WORKSPACE = _Workspace()
+_PERCENTILE_BINS = 4096  # histogram of the compiled percentile (``_binning.percentile``)
 _NO_INTENSITY = np.zeros(0, np.float64)
 
 
@@ -346,6 +347,14 @@ _NO_INTENSITY = np.zeros(0, np.float64)
 def shared_geometry(sensor: SensorSpec) -> LidarGeometry:
     """``sensor.geometry()``, built once per spec: every scan of a sensor shares it."""
     return sensor.geometry()
+
+
+def _compiled():
+    """The compiled kernels (``sensors._binning``), imported on first use: numba loads when the
+    first cloud is binned, not when this module is imported."""
+    from mtgnav.sensors import _binning
+
+    return _binning
 
 
 def _workspace(n_points: int, n_cells: int) -> _Workspace:
@@ -377,7 +386,7 @@ def _infer_cloud_rings(
         n_far, n_far_off = int(far.sum()), int((~on_ring[far]).sum())
     else:
         bounds = np.tan(np.stack([elevations - tol, elevations + tol], axis=-1).ravel())
-        n_far, n_far_off = _binning.infer_rings(
+        n_far, n_far_off = _compiled().infer_rings(
             xyz, src, rng, len(src), elevations, tol, bounds, _SHARE_MIN_RANGE, out
         )
     share = n_far_off / n_far if n_far else 0.0
@@ -473,7 +482,8 @@ def cloud_to_scan(
     geometry = shared_geometry(sensor)
     ws = _workspace(n_points, geometry.shape[0] * geometry.shape[1])
     src, rng = ws.src, ws.rng
-    n_in, n_inf, n_finite, n_nonzero, biggest = _binning.usable_points(
+    kernels = _compiled()
+    n_in, n_inf, n_finite, n_nonzero, biggest = kernels.usable_points(
         xyz, float(sensor.min_range), float(sensor.max_range), src, rng
     )
     _check_counts(n_points, n_inf, n_finite, n_nonzero, biggest, cfg)
@@ -502,7 +512,7 @@ def cloud_to_scan(
     wrap = sensor.hfov_deg >= 360
     half_fov = float(np.deg2rad(sensor.hfov_deg) / 2)
     res = float(np.deg2rad(sensor.azimuth_resolution_deg))
-    _binning.bin_cells(xyz, src, rng, ring, n_in, half_fov, res, n_cols, wrap, ws.best, ws.pick)
+    kernels.bin_cells(xyz, src, rng, ring, n_in, half_fov, res, n_cols, wrap, ws.best, ws.pick)
     ranges = np.empty(n_rings * n_cols, np.float32)
     intensity = np.empty(n_rings * n_cols, np.uint8)
     inten = _NO_INTENSITY
@@ -510,7 +520,7 @@ def cloud_to_scan(
         repaired, notes = trained_intensity(cols.intensity, cfg)
         inten = repaired.astype(np.float64)
         warnings += notes
-    n_returns, n_ground = _binning.fill_scan(
+    n_returns, n_ground = kernels.fill_scan(
         xyz, inten, src, rng, ws.best, ws.pick, cfg.missing_intensity, _GROUND_REACH,
         float(-np.tan(np.deg2rad(3.0))), ranges, intensity, ws.ground,
     )  # fmt: skip
@@ -528,7 +538,8 @@ def cloud_to_scan(
 
     mount = None
     if n_ground >= max(cfg.min_mount_points, 1):
-        mount = float(-np.percentile(ws.ground[:n_ground], _GROUND_PERCENTILE))
+        # np.percentile's own value (bit-equal: tests/sensors/test_binning.py), by selection
+        mount = -kernels.percentile(ws.ground, n_ground, float(_GROUND_PERCENTILE), ws.hist)
     if mount is None:
         warnings.append("mount_height: too few downward returns to estimate the ground")
     else:
