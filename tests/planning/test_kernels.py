@@ -1,6 +1,7 @@
 """The compiled safety kernels' building blocks against NumPy's own answers."""
 
 import numpy as np
+
 from mtgnav.planning import _kernels
 
 
