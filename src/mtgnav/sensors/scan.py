@@ -128,6 +128,19 @@ class Observation:
                 f"Observation.geometry must be a LidarGeometry, got {describe(self.geometry)}"
             )
 
+    def _check_ranges(self) -> None:
+        """Raise ObservationError naming what is wrong with ranges."""
+        if not np.all(np.isfinite(self.ranges)):
+            raise ObservationError("ranges contain NaN or infinite values")
+        if np.any(self.ranges < 0):
+            raise ObservationError("ranges contain negative values")
+        empty = ~np.any(self.ranges > 0, axis=(1, 2))
+        if np.any(empty):
+            raise ObservationError(
+                f"ranges: scan(s) {np.flatnonzero(empty).tolist()} have no returns "
+                "(all zero or NaN: a dead or blocked lidar)"
+            )
+
     def validate(
         self, n_scans: int = SensorSpec.n_scans, n_velocities: int = SensorSpec.n_velocities
     ) -> Observation:
@@ -143,18 +156,15 @@ class Observation:
             raise ObservationError(
                 f"intensity shape {self.intensity.shape} differs from ranges {self.ranges.shape}"
             )
-        if not np.all(np.isfinite(self.ranges)):
-            raise ObservationError("ranges contain NaN or infinite values")
-        if np.any(self.ranges < 0):
-            raise ObservationError("ranges contain negative values")
-        empty = ~np.any(self.ranges > 0, axis=(1, 2))
-        if np.any(empty):
-            raise ObservationError(
-                f"ranges: scan(s) {np.flatnonzero(empty).tolist()} have no returns "
-                "(all zero or NaN: a dead or blocked lidar)"
-            )
+        # Two reductions decide the usual case: a NaN propagates into both, an infinity into
+        # one; only a failing observation runs the checks that name its fault.
+        lo, hi = self.ranges.min(), self.ranges.max(axis=(1, 2))
+        if not (lo >= 0 and np.all(hi > 0) and np.all(hi < np.inf)):
+            self._check_ranges()
         inten = self.intensity
-        if not np.all(np.isfinite(inten)) or inten.min() < 0 or inten.max() > 255:
+        if inten.dtype != np.uint8 and (
+            not np.all(np.isfinite(inten)) or inten.min() < 0 or inten.max() > 255
+        ):
             raise ObservationError(
                 f"intensity must lie in [0, 255] (uint8 reflectivity), got values in "
                 f"[{np.nanmin(inten) if np.isfinite(inten).any() else 'nan'}, "
