@@ -7,8 +7,9 @@ For each worker count: a local Ray instance of that many CPUs (its start-up time
 warm-up build of a 1-frame world per worker (Ray starts its worker processes and numba loads
 its compiled kernels there), then ``build_dataset(..., executor="ray")`` of ``--worlds`` small
 procedural campuses (80 m, the default 16 x 1800 lidar) into a fresh folder, timed. Prints
-worlds/s, samples/s, the speed-up over the first worker count and the dataset ids, which must
-all be equal; exits 1 when they are not. The target (issue 18) is 2 workers >= 1.8 x as fast as
+worlds/s, samples/s, the speed-up over the first worker count and the dataset ids; then the
+local build (the default process pool, 2 workers) of the same worlds, timed the same way. Every
+id must be equal, Ray's and the local one; exits 1 when they are not. The target (issue 18) is 2 workers >= 1.8 x as fast as
 1 on an idle 2-core machine: the load average is printed before and after.
 """
 
@@ -81,7 +82,16 @@ def main() -> int:
                 f"samples/s, x{base / r['build_s']:.2f} (Ray start {r['start_s']:.1f} s, warm-up "
                 f"{r['warm_s']:.1f} s), dataset id {r['id']}"
             )
-    print(f"load average {os.getloadavg()[0]:.2f} after; ids equal: {len(ids) == 1}")
+        t0 = time.perf_counter()
+        man = build_dataset(cfg, synth_specs(args.worlds, cfg.seed), Path(tmp) / "local",
+                            workers=2, progress=False)  # fmt: skip
+        took = time.perf_counter() - t0
+        ids.add(man["id"])
+        print(
+            f"local process pool (2 workers): {took:6.1f} s, {args.worlds / took:.2f} worlds/s, "
+            f"dataset id {man['id']}"
+        )
+    print(f"load average {os.getloadavg()[0]:.2f} after; Ray and local ids equal: {len(ids) == 1}")
     return 0 if len(ids) == 1 else 1
 
 

@@ -1,6 +1,9 @@
 """Point clouds in: arrays, PointCloud2-style structured arrays and PCD files onto a sensor
 spec's range image, with the checks a real cloud needs."""
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -346,3 +349,22 @@ def test_binning_decides_at_every_edge_as_the_exact_formula():
     cfg = CloudConfig(max_off_ring_share=1.0, mount_warn=100.0, mount_error=100.0)
     out = cloud_to_scan(xyz, SENSOR, cfg=cfg)
     np.testing.assert_array_equal(out.scan.ranges, _numpy_binning(xyz, SENSOR, 0.4))
+
+
+def test_numba_loads_with_the_first_binned_cloud_not_on_import():
+    # A process that imports the binning pays numba's memory (about 130 MB) only once it bins.
+    code = (
+        "import sys\n"
+        "import numpy as np\n"
+        "from mtgnav.sensors.pointcloud import cloud_to_scan\n"
+        "from mtgnav.spec import SensorSpec\n"
+        "print('numba' in sys.modules, 'torch' in sys.modules)\n"
+        "t = np.tan(np.deg2rad(15.0))\n"  # the lowest and the highest ring, 5 m out
+        "cloud_to_scan(np.array([[5.0, 0.0, -5 * t], [0.0, 5.0, 5 * t]]), SensorSpec())\n"
+        "print('numba' in sys.modules)\n"
+    )
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    ).stdout.split()
+    assert out == ["False", "False", "True"]
