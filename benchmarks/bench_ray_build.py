@@ -9,8 +9,9 @@ its compiled kernels there), then ``build_dataset(..., executor="ray")`` of ``--
 procedural campuses (80 m, the default 16 x 1800 lidar) into a fresh folder, timed. Prints
 worlds/s, samples/s, the speed-up over the first worker count and the dataset ids; then the
 local build (the default process pool, 2 workers) of the same worlds, timed the same way. Every
-id must be equal, Ray's and the local one; exits 1 when they are not. The target (issue 18) is 2 workers >= 1.8 x as fast as
-1 on an idle 2-core machine: the load average is printed before and after.
+id must be equal, Ray's and the local one; exits 1 when they are not. The target (issue 18) is
+2 workers >= 1.8 x as fast as 1 on an idle 2-core machine: the load average is printed before
+and after.
 """
 
 from __future__ import annotations
