@@ -1,7 +1,7 @@
 """The dataset build on Ray: 1 vs 2 workers (CPUs of a local Ray instance), the same dataset id.
 
     PYTHONPATH=src .venv/bin/python benchmarks/bench_ray_build.py [--workers 1 2] [--worlds 8]
-        [--frames 10]
+        [--frames 10] [--no-local]
 
 For each worker count: a local Ray instance of that many CPUs (its start-up timed apart), one
 warm-up build of a 1-frame world per worker (Ray starts its worker processes and numba loads
@@ -63,6 +63,7 @@ def main() -> int:
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--worlds", type=int, default=8)
     ap.add_argument("--frames", type=int, default=10, help="samples per world")
+    ap.add_argument("--no-local", action="store_true", help="skip the local build")
     args = ap.parse_args()
     cfg = DatasetConfig(
         campus=CampusConfig(size_m=(80.0, 80.0)), frames_per_world=args.frames, seed=11
@@ -83,6 +84,9 @@ def main() -> int:
                 f"samples/s, x{base / r['build_s']:.2f} (Ray start {r['start_s']:.1f} s, warm-up "
                 f"{r['warm_s']:.1f} s), dataset id {r['id']}"
             )
+        if args.no_local:
+            print(f"load average {os.getloadavg()[0]:.2f} after; Ray ids equal: {len(ids) == 1}")
+            return 0 if len(ids) == 1 else 1
         t0 = time.perf_counter()
         man = build_dataset(cfg, synth_specs(args.worlds, cfg.seed), Path(tmp) / "local",
                             workers=2, progress=False)  # fmt: skip
