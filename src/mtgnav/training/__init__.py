@@ -5,7 +5,8 @@
 - ``checkpoint``: ``save_checkpoint``, ``load_checkpoint`` (``models.checkpoint.load_model``
   plus the TrainConfig), ``load_weights``, ``CheckpointError``;
 - ``loop``: ``train``, ``train_from_args`` (what ``mtgnav train`` runs), ``TrainResult``,
-  ``TrainingDiverged``.
+  ``TrainingDiverged``; ``distributed`` (ranks, devices, collectives), ``rng`` (seeding and RNG
+  states as tensors) and ``logs`` (metrics.csv, TensorBoard) serve it.
 """
 
 from mtgnav.training.checkpoint import (

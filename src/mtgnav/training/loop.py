@@ -1,4 +1,5 @@
-"""The training loop: AdamW, per-epoch validation, CSV/TensorBoard logs, exact resume, DDP.
+"""The training loop: AdamW, per-epoch validation, CSV/TensorBoard logs, exact resume, DDP
+(the set-up in ``distributed``, the RNG states in ``rng``, the logs in ``logs``).
 
 A run folder (``TrainConfig.out``) holds::
 
@@ -17,19 +18,14 @@ rank 0 writes files.
 
 from __future__ import annotations
 
-import csv
-import io
 import logging
 import math
-import os
-import random
 import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 import torch.distributed as dist
 from torch import nn
@@ -37,7 +33,6 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 from tqdm import tqdm
 
-from mtgnav._io import atomic_write_text, named_write
 from mtgnav.config import ConfigError, load_yaml, save_yaml, to_dict
 from mtgnav.data.dataset import collate
 from mtgnav.errors import MtgnavError
@@ -56,6 +51,9 @@ from mtgnav.training.checkpoint import (
     save_checkpoint,
 )
 from mtgnav.training.config import TrainConfig, load_train_config, train_config_from_data
+from mtgnav.training.distributed import Dist, any_rank, init_distributed, sum_ranks
+from mtgnav.training.logs import MetricsLog
+from mtgnav.training.rng import gather_rng, seed_all, set_rng
 from mtgnav.world.localgrid import LocalGridConfig
 
 log = logging.getLogger(__name__)
@@ -131,190 +129,6 @@ def trajectory_metrics(
 
 
 # ---------------------------------------------------------------------------------------------
-# Distributed helpers.
-
-
-@dataclass
-class _Dist:
-    rank: int = 0
-    world: int = 1
-    local_rank: int = 0
-    created: bool = False  # this call initialised the process group (and must destroy it)
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-
-def _resolve_device(cfg: TrainConfig, local_rank: int) -> torch.device:
-    name = cfg.device
-    if name == "auto":
-        name = "cuda" if torch.cuda.is_available() else "cpu"
-    if name.startswith("cuda"):
-        if not torch.cuda.is_available():
-            raise ConfigError(f"device {cfg.device!r} requested but CUDA is not available")
-        if name == "cuda":
-            name = f"cuda:{local_rank}"
-        torch.cuda.set_device(torch.device(name))
-    return torch.device(name)
-
-
-def _init_distributed(cfg: TrainConfig) -> tuple[_Dist, torch.device]:
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    if world <= 1:
-        return _Dist(), _resolve_device(cfg, 0)
-    local_rank = int(os.environ.get("LOCAL_RANK", "0"))
-    device = _resolve_device(cfg, local_rank)
-    created = not dist.is_initialized()
-    if created:
-        dist.init_process_group(backend="nccl" if device.type == "cuda" else "gloo")
-    return _Dist(dist.get_rank(), dist.get_world_size(), local_rank, created), device
-
-
-def _any(flag: bool, dst: _Dist, device: torch.device) -> bool:
-    """True on every rank when ``flag`` is true on any (keeps ranks in lock step)."""
-    if dst.world == 1:
-        return flag
-    t = torch.tensor([1.0 if flag else 0.0], device=device)
-    dist.all_reduce(t, op=dist.ReduceOp.MAX)
-    return bool(t.item() > 0)
-
-
-def _sum(values: dict[str, torch.Tensor], dst: _Dist, device: torch.device) -> dict[str, float]:
-    keys = sorted(values)
-    t = torch.stack([values[k].detach().to(device, torch.float64) for k in keys])
-    if dst.world > 1:
-        dist.all_reduce(t, op=dist.ReduceOp.SUM)
-    return dict(zip(keys, t.tolist(), strict=True))
-
-
-# ---------------------------------------------------------------------------------------------
-# RNG state as tensors (no pickle).
-
-
-# NumPy's legacy global generator is seeded and saved too: data code may draw from it.
-
-
-def _seed_all(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed % 2**32)  # noqa: NPY002
-    torch.manual_seed(seed)
-
-
-def _rng_tensors(device: torch.device) -> dict[str, torch.Tensor]:
-    """This process's RNG states (Python, NumPy, torch CPU and CUDA) as tensors."""
-    version, internal, gauss = random.getstate()
-    _, keys, pos, has_gauss, cached = np.random.get_state()  # noqa: NPY002
-    out = {
-        "python": torch.tensor([version, *internal], dtype=torch.int64),
-        "python_gauss": torch.tensor([gauss is not None, gauss or 0.0], dtype=torch.float64),
-        "numpy": torch.from_numpy(np.asarray(keys, np.int64)),
-        "numpy_meta": torch.tensor([pos, has_gauss, cached], dtype=torch.float64),
-        "torch": torch.get_rng_state(),
-    }
-    if device.type == "cuda":
-        out["cuda"] = torch.cuda.get_rng_state(device)
-    return out
-
-
-def _set_rng(states: Mapping[str, torch.Tensor], device: torch.device) -> None:
-    py = states["python"].tolist()
-    has_gauss, gauss = states["python_gauss"].tolist()
-    random.setstate((int(py[0]), tuple(int(v) for v in py[1:]), gauss if has_gauss else None))
-    pos, np_has_gauss, cached = states["numpy_meta"].tolist()
-    keys = states["numpy"].numpy().astype(np.uint32)
-    np.random.set_state(("MT19937", keys, int(pos), int(np_has_gauss), float(cached)))  # noqa: NPY002
-    torch.set_rng_state(states["torch"])
-    if device.type == "cuda" and "cuda" in states:
-        torch.cuda.set_rng_state(states["cuda"], device)
-
-
-def _gather_rng(dst: _Dist, device: torch.device) -> dict[str, torch.Tensor]:
-    """RNG states of all ranks, keyed ``rank<r>.<name>`` (a collective when distributed)."""
-    local = _rng_tensors(device)
-    if dst.world == 1:
-        return {f"rank0.{k}": v for k, v in local.items()}
-    comm = device if device.type == "cuda" else torch.device("cpu")
-    out = {}
-    for name in sorted(local):
-        t = local[name].to(comm)
-        parts = [torch.empty_like(t) for _ in range(dst.world)]
-        dist.all_gather(parts, t)
-        out.update({f"rank{r}.{name}": p.cpu() for r, p in enumerate(parts)})
-    return out
-
-
-# ---------------------------------------------------------------------------------------------
-# Logs.
-
-
-class _Log:
-    """metrics.csv (and TensorBoard when installed); a no-op on ranks other than 0."""
-
-    def __init__(self, out: Path, enabled: bool, tensorboard: bool, resume_step: int | None):
-        self.path = out / "metrics.csv"
-        self.enabled = enabled
-        self.columns: list[str] | None = None
-        self.tb = None
-        if not enabled:
-            return
-        if resume_step is not None and self.path.exists():
-            self._truncate(resume_step)
-        if tensorboard:
-            try:
-                from torch.utils.tensorboard import SummaryWriter
-            except ImportError:
-                log.info("TensorBoard is not installed; logging to %s only", self.path)
-            else:
-                self.tb = SummaryWriter(str(out / "tensorboard"), purge_step=resume_step)
-
-    def _truncate(self, step: int) -> None:
-        """Drop rows logged after the checkpoint being resumed (they will be logged again)."""
-        with open(self.path, newline="") as f:
-            reader = csv.DictReader(f)
-            self.columns = list(reader.fieldnames or []) or None
-            rows = []
-            for row in reader:
-                try:
-                    if int(row["step"]) <= step:
-                        rows.append(row)
-                except (KeyError, TypeError, ValueError):
-                    continue
-        if self.columns is None:
-            return
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, self.columns, lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-        atomic_write_text(self.path, buf.getvalue())
-
-    def write(self, row: dict[str, Any], loss_keys: Iterable[str]) -> None:
-        if not self.enabled:
-            return
-        if self.columns is None:
-            keys = sorted(loss_keys)
-            self.columns = (
-                ["step", "epoch", "minutes"]
-                + [f"train/{k}" for k in keys]
-                + [f"val/{k}" for k in keys]
-                + ["val/coverage", "val/nontraversable"]
-            )
-            with named_write(self.path), open(self.path, "w", newline="") as f:
-                csv.DictWriter(f, self.columns, lineterminator="\n").writeheader()
-        with named_write(self.path), open(self.path, "a", newline="") as f:
-            writer = csv.DictWriter(f, self.columns, extrasaction="ignore", lineterminator="\n")
-            writer.writerow({k: f"{v:.6g}" if isinstance(v, float) else v for k, v in row.items()})
-        if self.tb is not None:
-            for key, value in row.items():
-                if "/" in key:
-                    self.tb.add_scalar(key, value, row["step"])
-
-    def close(self) -> None:
-        if self.tb is not None:
-            self.tb.close()
-
-
-# ---------------------------------------------------------------------------------------------
 # Training.
 
 
@@ -331,7 +145,7 @@ def validate(
     cfg: TrainConfig,
     grid: LocalGridConfig,
     device: torch.device,
-    dst: _Dist | None = None,
+    dst: Dist | None = None,
     loss_keys: Iterable[str] = (),
 ) -> dict[str, float]:
     """Validation loss terms and metrics over ``loader`` (summed over ranks when distributed).
@@ -340,7 +154,7 @@ def validate(
     numbers depend only on the weights and no RNG stream is consumed. ``loss_keys`` lists the
     loss terms up front, so that a rank without validation samples still joins the sum.
     """
-    dst = dst or _Dist()
+    dst = dst or Dist()
     was_training = model.training
     model.eval()
     names = ["coverage", "n_gt_frames", "nontraversable", "n_samples"]
@@ -360,7 +174,7 @@ def validate(
             for k, v in parts.items():
                 sums[k] = sums.get(k, 0.0) + v.detach().to("cpu", torch.float64)
     model.train(was_training)
-    total = _sum(sums, dst, device)
+    total = sum_ranks(sums, dst, device)
     if total["n_samples"] == 0:
         return {}
     metrics = {k[5:]: v / total["n_samples"] for k, v in total.items() if k.startswith("loss/")}
@@ -396,7 +210,7 @@ class _Trainer:
         resume: bool,
         datasets: tuple[Dataset, Dataset] | None,
         on_step: StepCallback | None,
-        dst: _Dist,
+        dst: Dist,
         device: torch.device,
     ):
         self.cfg = cfg
@@ -405,12 +219,12 @@ class _Trainer:
         self.last_path = self.out / "checkpoints" / "last"
         self.best_path = self.out / "checkpoints" / "best"
         self.dst, self.device = dst, device
-        self.logger: _Log | None = None
+        self.logger: MetricsLog | None = None
         self.train_ds, self.val_ds = datasets if datasets is not None else _open_datasets(cfg)
         self.info = DatasetInfo.of(self.train_ds)
         self.grid = self.info.grid
 
-        _seed_all(cfg.seed)  # the same initial weights on every rank
+        seed_all(cfg.seed)  # the same initial weights on every rank
         val_info = DatasetInfo.of(self.val_ds)
         for mine, theirs in ((self.info.task, val_info.task), (self.info.sensor, val_info.sensor)):
             if (msg := spec_mismatch(mine, theirs, "train vs val split")) is not None:
@@ -475,7 +289,9 @@ class _Trainer:
         if self.dst.main:
             self.out.mkdir(parents=True, exist_ok=True)
             save_yaml(cfg, self.out / "config.yaml")
-        self.logger = _Log(self.out, self.dst.main, cfg.tensorboard, self.step if resume else None)
+        self.logger = MetricsLog(
+            self.out, self.dst.main, cfg.tensorboard, self.step if resume else None
+        )
         self.t0 = time.monotonic()
 
     def _resume(self) -> dict[str, torch.Tensor]:
@@ -528,11 +344,11 @@ class _Trainer:
         prefix = f"rank{self.dst.rank}."
         mine = {k[len(prefix) :]: v for k, v in (rng or {}).items() if k.startswith(prefix)}
         if mine:
-            _set_rng(mine, self.device)
+            set_rng(mine, self.device)
         else:
             if rng is not None:
                 log.warning("no saved RNG state for rank %d; reseeding it", self.dst.rank)
-            _seed_all(self.cfg.seed + 1 + self.dst.rank + 1_000_003 * self.step)
+            seed_all(self.cfg.seed + 1 + self.dst.rank + 1_000_003 * self.step)
 
     def _row(self) -> dict[str, Any]:
         """Step, fractional epoch and minutes: the first columns of a metrics.csv row."""
@@ -565,7 +381,7 @@ class _Trainer:
         return self._loader(self.val_ds, indices, self.cfg.seed, drop=False)
 
     def _save_last(self) -> None:
-        rng = _gather_rng(self.dst, self.device)  # collective: every rank calls it
+        rng = gather_rng(self.dst, self.device)  # collective: every rank calls it
         if self.dst.main:
             save_checkpoint(
                 self.last_path,
@@ -651,7 +467,7 @@ class _Trainer:
         loss, logs = compute_loss(out, batch, self.cfg.loss, self.grid)
         value = float(loss.detach())
         bad = not math.isfinite(value) or value > self.cfg.explode_threshold
-        if _any(bad, self.dst, self.device):
+        if any_rank(bad, self.dst, self.device):
             raise self._diverged(
                 f"loss is {value:.6g} (explode_threshold {self.cfg.explode_threshold:g})"
                 if bad
@@ -715,7 +531,7 @@ class _Trainer:
                     stopped = "max_steps"
                 elif cfg.max_minutes is not None and self.minutes >= cfg.max_minutes:
                     stopped = "max_minutes"
-                if _any(stopped is not None, self.dst, self.device):
+                if any_rank(stopped is not None, self.dst, self.device):
                     stopped = stopped or "max_minutes"
                     break
             bar.close()
@@ -764,7 +580,7 @@ def train(
     gradient raises ``TrainingDiverged`` without touching the last good checkpoint.
     ``on_step(step, model)`` is called on every rank after every optimiser step.
     """
-    dst, device = _init_distributed(cfg)
+    dst, device = init_distributed(cfg)
     trainer = None
     try:
         trainer = _Trainer(cfg, resume, datasets, on_step, dst, device)
