@@ -23,6 +23,7 @@ from mtgnav.bags.messages import (
     points_to_structured,
     pose_msg,
 )
+from mtgnav.bags.topics import Topics
 
 __all__ = [
     "BAG_FORMATS",
@@ -37,6 +38,7 @@ __all__ = [
     "Cloud",
     "Series",
     "Topic",
+    "Topics",
     "bag_format",
     "decode_pointcloud2",
     "encode_pointcloud2",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mtgnav.cli.options import bag_input_options, odom_topic, pair
+from mtgnav.cli.options import bag_input_options, bag_topics, pair
 
 
 def cmd_bag_info(args: argparse.Namespace) -> int:
@@ -22,17 +22,13 @@ def cmd_bag_plan(args: argparse.Namespace) -> int:
     from mtgnav.planning.replay import ReplayConfig, replay_bag
 
     cfg = ReplayConfig(
-        cloud_topic=args.cloud_topic,
-        odom_topic=odom_topic(args),
+        **bag_topics(args),
         odom_source=args.odom_source,
         path_topic=args.path_topic,
         markers_topic=args.markers_topic,
         copy_clouds=not args.no_clouds,
         goal=args.goal,
         goal_map=args.goal_map,
-        pose_topic=args.pose_topic,
-        map_frame=args.map_frame or None,
-        base_frame=args.base_frame,
         format=args.format,
     )
     backend = "onnx" if str(args.generator).endswith(".onnx") else "torch"
@@ -88,8 +84,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="with --goal-map: PoseStamped, PoseWithCovarianceStamped, Odometry or tf topic in "
         "the map frame",
     )
-    q.add_argument("--map-frame", default="map", help="frame of the poses ('' to skip the check)")
-    q.add_argument("--base-frame", default="base_link", help="robot frame (for a tf pose topic)")
     q.add_argument(
         "--format",
         choices=["ros1", "ros2-sqlite3", "ros2-mcap"],

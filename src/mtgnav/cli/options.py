@@ -62,6 +62,18 @@ def odom_topic(args: argparse.Namespace) -> str | None:
     return args.odom_topic
 
 
+def bag_topics(args: argparse.Namespace) -> dict[str, str | None]:
+    """The ``bags.Topics`` fields the command line gives (``bag_input_options``, --pose-topic);
+    those left out keep the ``Topics`` defaults."""
+    given = {"cloud_topic": args.cloud_topic, "pose_topic": args.pose_topic}
+    given["base_frame"] = args.base_frame
+    topics = {k: v for k, v in given.items() if v is not None}
+    topics["odom_topic"] = odom_topic(args)
+    if args.map_frame is not None:
+        topics["map_frame"] = args.map_frame or None
+    return topics
+
+
 def bag_input_options(q: argparse.ArgumentParser) -> None:
     """The input bag and its sensor topics, shared by ``data from-bag`` and ``bag plan``."""
     q.add_argument("bag", type=Path, help="ROS 1 .bag file or ROS 2 bag folder (or .mcap/.db3)")
@@ -79,6 +91,8 @@ def bag_input_options(q: argparse.ArgumentParser) -> None:
         "from the clouds (scan-to-scan registration) for a bag without odometry, flagged as "
         "estimated in the outputs",
     )
+    q.add_argument("--map-frame", help="frame of the poses (default map; '' to skip the check)")
+    q.add_argument("--base-frame", help="robot frame, for a tf pose topic (default base_link)")
 
 
 NUMBER_LIST = re.compile(r"-[0-9.]+(?:[eE][-+]?[0-9]+)?(?:,[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)+")

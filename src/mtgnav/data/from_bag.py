@@ -43,6 +43,7 @@ from mtgnav._io import atomic_write_json, writable_dir
 from mtgnav.bags import CLOUD_TYPES, POSE_TYPES, BagError, BagReader, Series
 from mtgnav.bags.io import TF_TYPE, interpolate_poses
 from mtgnav.bags.messages import stamp_ns_of
+from mtgnav.bags.topics import Topics
 from mtgnav.config import ConfigError, to_dict
 from mtgnav.data.builder import DatasetConfig, fit_to_map, make_manifest, occlusion_share
 from mtgnav.data.format import (
@@ -67,17 +68,13 @@ LIDAR_ODOMETRY_NOTE = (
 
 
 @dataclass
-class FromBagConfig:
-    """How a bag becomes samples (times [s]); the rest (specs, ground truth, grid, sample
-    spacing, split fractions, seed) is the ``DatasetConfig``'s."""
+class FromBagConfig(Topics):
+    """How a bag becomes samples (times [s]): its ``Topics`` (odom_topic None with odom_source
+    "lidar"; a pose_topic is required) and the rules below; the rest (specs, ground truth, grid,
+    sample spacing, split fractions, seed) is the ``DatasetConfig``'s."""
 
-    cloud_topic: str = "/velodyne_points"
-    odom_topic: str | None = "/odom"  # None with odom_source "lidar"
-    pose_topic: str = "/robot_pose"
     odom_source: str = "topic"  # "topic": odom_topic's twists; "lidar": estimated from the
     # clouds (sensors.odometry), flagged in the manifest
-    map_frame: str | None = "map"  # poses must be in this frame; None: not checked
-    base_frame: str = "base_link"  # child frame picked on a tf pose topic
     block_seconds: float = 60.0
     gap_seconds: float = 10.0
     scan_tolerance: float | None = None  # history clouds this close to their slot; None: half
@@ -91,6 +88,7 @@ class FromBagConfig:
     cloud: CloudConfig = field(default_factory=CloudConfig)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.odom_source not in ODOM_SOURCES:
             raise ConfigError(
                 f"FromBagConfig.odom_source {self.odom_source!r} is not one of {ODOM_SOURCES}"

@@ -47,6 +47,7 @@ from mtgnav.bags import (
 )
 from mtgnav.bags.io import interpolate_poses
 from mtgnav.bags.messages import stamp_ns_of, velocity_of
+from mtgnav.bags.topics import Topics
 from mtgnav.config import ConfigError
 from mtgnav.planning.history import HistoryError
 from mtgnav.planning.navigator import Navigator
@@ -62,11 +63,10 @@ LIDAR_ODOMETRY_WARNING = (
 
 
 @dataclass
-class ReplayConfig:
-    """Topics in and out, the goal, and the output format."""
+class ReplayConfig(Topics):
+    """Topics in (``Topics``; odom_topic None with odom_source "lidar") and out, the goal, and
+    the output format."""
 
-    cloud_topic: str = "/velodyne_points"
-    odom_topic: str | None = "/odom"  # None with odom_source "lidar"
     path_topic: str = "/mtgnav/path"
     markers_topic: str = "/mtgnav/trajectories"
     status_topic: str = "/mtgnav/plan"
@@ -74,8 +74,6 @@ class ReplayConfig:
     goal: tuple[float, float] | None = None  # robot frame [m]; None: (horizon, 0)
     goal_map: tuple[float, float] | None = None  # map frame [m]: drive a Navigator to it
     pose_topic: str | None = None  # the robot's map-frame poses (needed with goal_map)
-    map_frame: str | None = "map"  # poses must be in this frame; None: not checked
-    base_frame: str = "base_link"  # child frame picked on a tf pose topic
     max_pose_gap: float = 0.5  # [s] bracketing poses at most this far apart
     format: str | None = None  # output bag format; None: the input's
     max_bad_share: float = 0.5  # more clouds that do not fit the sensor spec: an error
@@ -83,6 +81,7 @@ class ReplayConfig:
     # clouds (lidar odometry), flagged in every plan's warnings
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.odom_source not in ("topic", "lidar"):
             raise ConfigError(
                 f"ReplayConfig.odom_source {self.odom_source!r} is not 'topic' or 'lidar'"

@@ -28,6 +28,7 @@ from mtgnav.bags import (
 )
 from mtgnav.bags.io import TF_TYPE
 from mtgnav.bags.messages import header_msg
+from mtgnav.bags.topics import Topics
 from mtgnav.config import ConfigError
 from mtgnav.sensors.lidar import Lidar, LidarConfig
 from mtgnav.simulation.drive import Drive, RobotConfig, drive
@@ -38,19 +39,16 @@ from mtgnav.world.scene import SceneConfig, build_scene
 
 
 @dataclass
-class RecordConfig:
-    """What the recorded bag looks like (topics, frames, message types, first stamp)."""
+class RecordConfig(Topics):
+    """What the recorded bag looks like: its ``Topics`` (odom_topic None: a lidar-only
+    recording; pose_topic None: no poses), frames, message types, first stamp."""
 
     format: str = "ros2-mcap"  # one of bags.BAG_FORMATS
-    cloud_topic: str = "/velodyne_points"
-    odom_topic: str | None = "/odom"  # None: no odometry topic (a lidar-only recording)
-    pose_topic: str | None = "/robot_pose"  # None: no pose topic
     odom_type: str = "nav_msgs/msg/Odometry"  # or geometry_msgs/msg/TwistStamped
     pose_type: str = "geometry_msgs/msg/PoseStamped"  # one of bags.POSE_TYPES, or TF_TYPE
     lidar_frame: str = "velodyne"
-    base_frame: str = "base_link"
     odom_frame: str = "odom"
-    map_frame: str = "map"
+    map_frame: str = "map"  # the poses' frame (written, so never None here)
     start_ns: int = 1_700_000_000_000_000_000  # header stamp of the drive's time 0
     intensity: bool = True  # clouds carry an intensity field
     ring: bool = True  # clouds carry a ring field
@@ -60,6 +58,9 @@ class RecordConfig:
     lidar: LidarConfig = field(default_factory=LidarConfig)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.map_frame:
+            raise ConfigError("RecordConfig.map_frame must name the poses' frame")
         if self.format not in BAG_FORMATS:
             raise ConfigError(f"RecordConfig.format {self.format!r} is not one of {BAG_FORMATS}")
         if self.odom_type not in ("nav_msgs/msg/Odometry", "geometry_msgs/msg/TwistStamped"):
