@@ -7,7 +7,7 @@ outcomes for these runs. The estimate of a benchmark is its runs' CPU seconds sp
 workers (each worker one core), plus the world builds.
 
 Run: PYTHONPATH=src .venv/bin/python benchmarks/bench_nav_cost.py --worlds 3 --pairs 12
-     [--planner mtg --planner oracle ...] [--out runs/nav-cost]
+     [--planner mtg --planner map-oracle ...] [--out runs/nav-cost]
 """
 
 from __future__ import annotations

@@ -14,10 +14,11 @@ from pathlib import Path
 
 from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs
 from mtgnav.evaluation.report import evaluate_dataset
+from mtgnav.generators import registry
 from mtgnav.models.generator import SHIPPED_NAMES, shipped_checkpoint
 
 QUICKSTART_SEED = 1000  # world seeds of the default dataset come from seed 0
-PEERS = ["geometric", "library", "straight", "random"]
+PEERS = registry.names("quickstart")
 
 log = logging.getLogger(__name__)
 

@@ -293,6 +293,6 @@ def test_eval_refuses_a_million_threads(tiny_dataset, tmp_path, capsys):
 )
 def test_navigate_benchmark_refuses_giant_counts(tmp_path, capsys, extra, expected):
     out = tmp_path / "bench"
-    argv = ["navigate", "benchmark", *extra, "--planner", "straight", "--out", out]
+    argv = ["navigate", "benchmark", *extra, "--planner", "beeline", "--out", out]
     fails(argv, capsys, expected)
     assert not out.exists()

@@ -118,7 +118,7 @@ def test_navigate_benchmark_with_overwrite_removes_only_the_earlier_outputs(full
     (full_disk / "b" / "old-failure.gif").touch()  # an earlier run's (empty: the disk is full)
     (full_disk / "b" / "notes.txt").touch()  # the user's
     (full_disk / "b" / "drawing.gif").touch()  # the user's too: no recording's name
-    argv = ["navigate", "benchmark", "--quick", "--planner", "straight", "--pairs", "1"]
+    argv = ["navigate", "benchmark", "--quick", "--planner", "beeline", "--pairs", "1"]
     assert main([*argv, "--no-gif", "--overwrite", "--out", str(full_disk / "b")]) == 2
     line = error_line(capsys)
     assert f"{full_disk}/b/results.json: No space left on device" in line, line
@@ -148,10 +148,10 @@ def test_navigate_and_benchmark_refuse_earlier_results_without_overwrite(tmp_pat
     (run / "run.gif").write_bytes(b"earlier")
     (bench / "straight-success.mcap").write_bytes(b"earlier")
     (bench / "notes.txt").write_text("mine")
-    argv = ["navigate", "--world", "3", "--planner", "straight", "--out", str(run)]
+    argv = ["navigate", "--world", "3", "--planner", "beeline", "--out", str(run)]
     assert main(argv) == 2
     assert f"--out {run}: holds earlier results (run.gif)" in error_line(capsys)
-    argv = ["navigate", "benchmark", "--quick", "--planner", "straight", "--out", str(bench)]
+    argv = ["navigate", "benchmark", "--quick", "--planner", "beeline", "--out", str(bench)]
     assert main(argv) == 2
     assert f"--out {bench}: holds earlier results (straight-success.mcap)" in error_line(capsys)
     assert (run / "run.gif").read_bytes() == b"earlier"

@@ -9,7 +9,6 @@ from mtgnav.generators.api import (
     TrajectoryGenerator,
     available_generators,
     make_generator,
-    register_checkpoint_loader,
 )
 from mtgnav.spec import TaskSpec
 
@@ -27,20 +26,26 @@ def test_bad_config_keys_are_named():
         make_generator("library", n_arc=3)
 
 
-def test_unknown_name_lists_the_registered_ones(monkeypatch):
-    monkeypatch.setattr(api, "_CHECKPOINT_LOADER", [])
+def test_unknown_name_lists_the_registered_ones():
     with pytest.raises(ValueError, match="registered generators are .*geometric.*no checkpoint"):
         make_generator("mtg-nope")
 
 
+SEEN = []
+
+
+def _fake_loader(path, **kw):
+    SEEN.append((path, kw))
+    return "model"
+
+
 def test_checkpoint_loader_is_tried_after_the_registry(monkeypatch, tmp_path):
-    monkeypatch.setattr(api, "_CHECKPOINT_LOADER", [])
-    seen = []
-    register_checkpoint_loader(lambda path, **kw: seen.append((path, kw)) or "model")
+    monkeypatch.setattr(api, "CHECKPOINT_LOADER", f"{__name__}:_fake_loader")
+    SEEN.clear()
     ckpt = tmp_path / "mtg.safetensors"
     ckpt.write_bytes(b"")
     assert make_generator(ckpt, k=7) == "model"
-    assert seen == [(ckpt, {"task": None, "sensor": None, "k": 7})]
+    assert SEEN == [(ckpt, {"task": None, "sensor": None, "k": 7})]
     with pytest.raises(ValueError, match="no checkpoint exists"):
         make_generator(tmp_path / "missing.safetensors")
 

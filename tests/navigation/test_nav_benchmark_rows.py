@@ -15,7 +15,7 @@ from mtgnav.navigation.world import NavigationError
 
 def test_the_default_rows_are_every_planner_without_and_with_the_route_and_mtg_on_gnss():
     rows = benchmark_rows(DEFAULT_PLANNERS, route=True, gnss=True)
-    assert DEFAULT_PLANNERS == ["mtg", "mtg1", "geometric", "library", "oracle"]
+    assert DEFAULT_PLANNERS == ["mtg", "mtg1", "geometric", "library", "map-oracle"]
     assert rows == [*DEFAULT_PLANNERS, *(f"{p}+route" for p in DEFAULT_PLANNERS),
                     "mtg+route+gnss"]  # fmt: skip
     assert benchmark_rows(["geometric"], route=False, gnss=True) == ["geometric", "geometric+gnss"]
@@ -49,9 +49,18 @@ def test_a_run_row_counts_the_recoveries_begun(room):
     from mtgnav.navigation.benchmark import make_planner, run_row
     from mtgnav.navigation.world import Pair
 
-    run = navigate(room, make_planner("straight", room), (6.0, 6.0, 0.0), (6.0, 20.0), None, 0,
+    run = navigate(room, make_planner("beeline", room), (6.0, 6.0, 0.0), (6.0, 20.0), None, 0,
                    shortest=20.0)  # fmt: skip
     pair = Pair("room", (6.0, 6.0, 0.0), (6.0, 20.0), 20.0, 0)
-    row = run_row("straight", pair, 0, run, 1.5)
+    row = run_row("beeline", pair, 0, run, 1.5)
     assert run.outcome == "stuck" and len(run.plans) > 2
     assert row["recoveries"] == 1
+
+
+def test_a_planner_that_reads_the_evaluation_frame_is_refused_by_name():
+    from mtgnav.navigation.benchmark import privileged
+
+    assert privileged("map-oracle") and privileged("beeline")
+    assert not privileged("straight") and not privileged("runs/x/checkpoints/best")
+    with pytest.raises(NavigationError, match="'oracle' reads the evaluation frame.*map-oracle"):
+        privileged("oracle")

@@ -49,7 +49,7 @@ def test_the_benchmark_records_a_run_of_one_planner(quick):
 def test_the_benchmark_drives_in_a_datasets_test_worlds(tiny_dataset, tmp_path):
     out = tmp_path / "b"
     args = ["navigate", "benchmark", "--data", str(tiny_dataset), "--pairs", "1", "--planner",
-            "straight", "--no-gif", "--route", "none", "--no-gnss", "--set", "distance=[20, 40]",
+            "beeline", "--no-gif", "--route", "none", "--no-gnss", "--set", "distance=[20, 40]",
             "--out", str(out)]  # fmt: skip
     assert main(args) == 0
     result = json.loads((out / "results.json").read_text())
@@ -68,11 +68,11 @@ def test_the_benchmark_drives_in_a_datasets_test_worlds(tiny_dataset, tmp_path):
             "PLANNER[+route][+gnss]",
         ),
         (
-            ["navigate", "--world", "3", "--planner", "straight", "--goal-latlon", "48,11"],
+            ["navigate", "--world", "3", "--planner", "beeline", "--goal-latlon", "48,11"],
             "--origin LAT,LON",
         ),
         (
-            ["navigate", "--world", "3", "--planner", "straight", "--route", "nope.csv"],
+            ["navigate", "--world", "3", "--planner", "beeline", "--route", "nope.csv"],
             "nope.csv: no such file",
         ),
         (["navigate", "benchmark", "--quick", "--planner", "nonesuch", "--out", "x"], "nonesuch"),
@@ -88,7 +88,7 @@ def test_user_errors_end_in_one_line(args, message, capsys, tmp_path, monkeypatc
 def test_one_run_on_a_map_file_writes_its_json_gif_and_mcap(lane, tmp_path):
     save_semantic_map(lane.map, tmp_path / "lane.yaml")
     out = tmp_path / "run"
-    result = navigate_command(str(tmp_path / "lane.yaml"), "straight", out, (5.0, 6.0, 0.0),
+    result = navigate_command(str(tmp_path / "lane.yaml"), "beeline", out, (5.0, 6.0, 0.0),
                               (20.0, 6.0), seed=3, settings=settings(), progress=False)  # fmt: skip
     assert result["run"]["outcome"] == "reached" and result["seed"] == 3
     saved = json.loads((out / "run.json").read_text())
@@ -122,7 +122,7 @@ def test_the_benchmark_gives_the_same_runs_with_one_worker_or_two(tmp_path):
     for workers in (1, 2):
         out = tmp_path / f"w{workers}"
         args = ["navigate", "benchmark", "--quick", "--pairs", "2", "--planner", "library",
-                "--planner", "oracle", "--workers", str(workers), "--no-gif",
+                "--planner", "map-oracle", "--workers", str(workers), "--no-gif",
                 "--out", str(out)]  # fmt: skip
         assert main(args) == 0
         with open(out / "runs.csv") as f:

@@ -20,7 +20,7 @@ QUICK = NavConfig(min_timeout=30.0)
 
 
 def test_straight_to_the_goal_reaches_it_along_a_clear_lane(lane):
-    run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0)
+    run = navigate(lane, make_planner("beeline", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0)
     assert run.outcome == "reached" and run.success
     assert run.final_distance <= QUICK.navigator.goal_radius
     assert run.distance == pytest.approx(28.0 - QUICK.navigator.goal_radius, abs=0.5)
@@ -32,7 +32,7 @@ def test_straight_to_the_goal_reaches_it_along_a_clear_lane(lane):
 
 
 def test_a_goal_behind_the_robot_is_first_faced_by_turning_in_place(lane):
-    run = navigate(lane, make_planner("straight", lane), (20.0, 6.0, 0.0), (8.0, 6.0), QUICK, 0)
+    run = navigate(lane, make_planner("beeline", lane), (20.0, 6.0, 0.0), (8.0, 6.0), QUICK, 0)
     assert run.plans[0].status == "goal_behind"
     assert run.plans[1].status == "ok"
     # the turn happened on the spot
@@ -44,7 +44,7 @@ def test_a_goal_behind_the_robot_is_first_faced_by_turning_in_place(lane):
 
 def test_a_robot_walled_in_turns_round_in_steps_then_gives_up_as_stuck(room):
     cfg = NavConfig(navigator=NavigatorConfig(recovery_turn_deg=90.0, max_recovery_deg=360.0))
-    run = navigate(room, make_planner("straight", room), (6.0, 6.0, 0.0), (6.0, 20.0), cfg, 0,
+    run = navigate(room, make_planner("beeline", room), (6.0, 6.0, 0.0), (6.0, 20.0), cfg, 0,
                    shortest=20.0)  # fmt: skip
     assert run.outcome == "stuck"
     assert [p.status for p in run.plans] == ["no_clear_path"] * 5  # 4 turns of 90 deg, then out
@@ -56,7 +56,7 @@ def test_a_robot_walled_in_turns_round_in_steps_then_gives_up_as_stuck(room):
 
 def test_driving_over_the_lawn_ends_the_run_off_route(lawn):
     cfg = NavConfig(max_nt_distance=5.0)
-    run = navigate(lawn, make_planner("straight", lawn), (3.0, 6.0, 0.0), (39.0, 6.0), cfg, 0,
+    run = navigate(lawn, make_planner("beeline", lawn), (3.0, 6.0, 0.0), (39.0, 6.0), cfg, 0,
                    shortest=36.0)  # fmt: skip
     assert run.outcome == "off_route"
     assert run.nt_distance["grass"] == pytest.approx(5.0, abs=0.1)
@@ -64,7 +64,7 @@ def test_driving_over_the_lawn_ends_the_run_off_route(lawn):
 
 
 def test_the_oracle_drives_through_the_planner_to_the_goal(lane):
-    run = navigate(lane, make_planner("oracle", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0)
+    run = navigate(lane, make_planner("map-oracle", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0)
     assert run.outcome == "reached"
     assert all(p.trajectories.shape == (5, 16, 2) for p in run.plans)
     # near the goal the oracle's first path leads to the goal itself, not 15 m beyond it
@@ -92,7 +92,7 @@ def person_at(x, y, radius=0.3) -> Crowd:
 
 def test_the_robot_brakes_and_turns_away_before_a_person_standing_on_the_lane(lane):
     person = person_at(14.0, 6.0)
-    run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0,
+    run = navigate(lane, make_planner("beeline", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0,
                    crowd=person)  # fmt: skip
     gap = np.hypot(*(run.poses[:, :2] - [14.0, 6.0]).T).min()
     assert gap > 0.3 + 0.3  # never touched
@@ -165,7 +165,7 @@ def test_a_shipped_model_drives_through_the_planner_on_its_own_lidar():
 
 def test_a_slower_replanning_rate_plans_every_n_th_scan(lane):
     cfg = NavConfig(navigator=NavigatorConfig(replan_hz=0.2), min_timeout=30.0)
-    run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), cfg, 0)
+    run = navigate(lane, make_planner("beeline", lane), (5.0, 6.0, 0.0), (33.0, 6.0), cfg, 0)
     assert run.outcome == "reached"
     assert np.allclose(np.diff([p.t for p in run.plans]), 5.0, atol=1e-6)  # every 15th scan
 
@@ -179,7 +179,7 @@ def crosser(phase: float) -> Crowd:
 
 def test_the_robot_yields_to_a_person_crossing_its_path_then_drives_on(lane):
     person = crosser(18.5)  # on the lane (y 4 .. 8) at t = 5.5 .. 9.5 s, as the robot arrives
-    run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0,
+    run = navigate(lane, make_planner("beeline", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0,
                    crowd=person)  # fmt: skip
     assert run.outcome == "reached"
     assert run.statuses.get("yielding", 0) > 0  # it stopped for the person
@@ -191,7 +191,7 @@ def test_the_robot_yields_to_a_person_crossing_its_path_then_drives_on(lane):
 def test_a_person_walking_into_the_robot_at_rest_does_not_end_the_run(lane):
     walker = Crowd(np.array([[[6.2, 6.0], [-30.0, 6.0]]]), np.array([1.5]), np.array([0.3]),
                    np.array([1.7]), np.zeros(1), np.zeros(1, bool))  # fmt: skip
-    run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0,
+    run = navigate(lane, make_planner("beeline", lane), (5.0, 6.0, 0.0), (33.0, 6.0), QUICK, 0,
                    crowd=walker)  # fmt: skip
     assert run.contacts_standing == 1  # while the history filled, the robot standing
     assert run.outcome == "reached"

@@ -34,7 +34,7 @@ def test_navigate_leaves_no_run_json_when_its_gif_or_mcap_fails(
     out = tmp_path / "run"
     with pytest.raises(OSError, match="No space") as e:
         commands.navigate_command(
-            str(tmp_path / "lane.yaml"), "straight", out, (5.0, 6.0, 0.0), (12.0, 6.0), seed=3,
+            str(tmp_path / "lane.yaml"), "beeline", out, (5.0, 6.0, 0.0), (12.0, 6.0), seed=3,
             settings=settings(), progress=False,
         )  # fmt: skip
     assert e.value.filename == str(out / "run.mcap")
@@ -44,7 +44,7 @@ def test_navigate_leaves_no_run_json_when_its_gif_or_mcap_fails(
 def test_navigate_into_a_full_disk(full_disk, lane, tmp_path):
     save_semantic_map(lane.map, tmp_path / "lane.yaml")
     with pytest.raises(OSError) as e:
-        commands.navigate_command(str(tmp_path / "lane.yaml"), "straight", full_disk / "run",
+        commands.navigate_command(str(tmp_path / "lane.yaml"), "beeline", full_disk / "run",
                          (5.0, 6.0, 0.0), (12.0, 6.0), seed=3, settings=settings(),
                          progress=False)  # fmt: skip
     line = user_message(e.value)
@@ -56,14 +56,14 @@ def test_a_goal_within_the_goal_radius_of_the_start_is_refused_before_writing(la
     save_semantic_map(lane.map, tmp_path / "lane.yaml")
     out = tmp_path / "run"
     with pytest.raises(NavigationError, match="within the goal radius"):
-        commands.navigate_command(str(tmp_path / "lane.yaml"), "straight", out, (5.0, 6.0, 0.0),
+        commands.navigate_command(str(tmp_path / "lane.yaml"), "beeline", out, (5.0, 6.0, 0.0),
                                   (6.0, 6.5), settings=settings(), progress=False)  # fmt: skip
     assert not out.exists()
 
 
 @pytest.mark.parametrize("world", ["--world=-3", "--world=-0003"])
 def test_a_negative_campus_seed_is_one_line(world, capsys, tmp_path):
-    assert main(["navigate", world, "--planner", "straight", "--out", str(tmp_path / "r")]) == 2
+    assert main(["navigate", world, "--planner", "beeline", "--out", str(tmp_path / "r")]) == 2
     line = error_line(capsys)
     assert f"--world {world[8:]}: a campus seed is a non-negative integer" in line, line
     assert not (tmp_path / "r").exists()
@@ -75,7 +75,7 @@ def test_the_quick_benchmark_drives_a_learned_planner_with_its_own_lidar():
 
     quick = BenchmarkConfig.quick()
     assert quick.settings.sensor.azimuth_resolution_deg == 1.0
-    assert commands._quick_sensor(quick, ["geometric", "straight"]) == quick
+    assert commands._quick_sensor(quick, ["geometric", "beeline"]) == quick
     cfg = commands._quick_sensor(quick, ["geometric", "mtg"])
     shipped = Planner("mtg")
     assert cfg.settings.sensor == shipped.sensor

@@ -24,10 +24,10 @@ def lane_file(lane, tmp_path):
 def test_a_csv_route_is_driven_from_its_first_point_to_its_last(lane_file, tmp_path):
     (tmp_path / "r.csv").write_text("x,y\n5,6\n18,7\n30,6\n")
     out = tmp_path / "run"
-    result = navigate_command(lane_file, "straight", out, seed=1, settings=settings(),
+    result = navigate_command(lane_file, "beeline", out, seed=1, settings=settings(),
                               progress=False, route=tmp_path / "r.csv")  # fmt: skip
     assert result["start"][:2] == [5.0, 6.0] and result["goal"] == [30.0, 6.0]
-    assert result["run"]["outcome"] == "reached" and result["planner"] == "straight+route"
+    assert result["run"]["outcome"] == "reached" and result["planner"] == "beeline+route"
     assert result["route"]["points"][1] == [18.0, 7.0]
     np.testing.assert_allclose(Route.load(out / "route.csv").points, [[5, 6], [18, 7], [30, 6]])
 
@@ -38,7 +38,7 @@ def test_a_geojson_route_and_a_lat_lon_goal_with_the_maps_origin(lane_file, tmp_
                                                                        origin)  # fmt: skip
     lat, lon = origin.to_latlon(np.array([31.0, 6.0]))
     out = tmp_path / "run"
-    result = navigate_command(lane_file, "straight", out, start=(5.0, 6.0, 0.0), seed=1,
+    result = navigate_command(lane_file, "beeline", out, start=(5.0, 6.0, 0.0), seed=1,
                               settings=settings(), progress=False, route=tmp_path / "r.geojson",
                               origin=ORIGIN, goal_latlon=(float(lat), float(lon)))  # fmt: skip
     assert result["goal"] == pytest.approx([31.0, 6.0], abs=1e-3)
@@ -54,24 +54,24 @@ def test_gnss_localisation_still_reaches_the_goal_down_the_lane(lane):
     from mtgnav.navigation.loop import navigate
 
     loc = GnssLocalisation(GnssConfig(bias_std=0.5, noise_std=0.5))
-    run = navigate(lane, make_planner("straight", lane), (5.0, 6.0, 0.0), (33.0, 6.0), None, 0,
+    run = navigate(lane, make_planner("beeline", lane), (5.0, 6.0, 0.0), (33.0, 6.0), None, 0,
                    localisation=loc)  # fmt: skip
     assert run.outcome == "reached" and len(loc.fixes) >= 5 * run.time - 1
 
 
 def test_the_benchmark_adds_route_and_gnss_rows(tmp_path):
     out = tmp_path / "b"
-    args = ["navigate", "benchmark", "--quick", "--pairs", "1", "--planner", "straight",
+    args = ["navigate", "benchmark", "--quick", "--pairs", "1", "--planner", "beeline",
             "--route", "degraded", "--gnss", "--no-gif", "--out", str(out)]  # fmt: skip
     assert main(args) == 0
     with open(out / "runs.csv") as f:
         rows = list(csv.DictReader(f))
-    assert [r["planner"] for r in rows] == ["straight", "straight+route", "straight+route+gnss"]
+    assert [r["planner"] for r in rows] == ["beeline", "beeline+route", "beeline+route+gnss"]
     assert [r["route_fallback"] for r in rows] == ["", "False", "False"]
     table = (out / "table.md").read_text()
     assert "| straight to the goal + route + gnss | " in table
     result = json.loads((out / "results.json").read_text())
-    assert result["summary"]["straight+route"]["route_fallbacks"] == 0
+    assert result["summary"]["beeline+route"]["route_fallbacks"] == 0
 
 
 @pytest.mark.parametrize(
@@ -87,6 +87,6 @@ def test_the_benchmark_adds_route_and_gnss_rows(tmp_path):
 )  # fmt: skip
 def test_navigate_route_errors_are_one_line(args, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert main(["navigate", "--world", "3", "--planner", "straight", *args]) == 2
+    assert main(["navigate", "--world", "3", "--planner", "beeline", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("mtgnav: error:") and message in err and "\n" not in err

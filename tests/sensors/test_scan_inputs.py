@@ -7,10 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mtgnav.generators.api import available_generators, make_generator
+from mtgnav.generators import registry
+from mtgnav.generators.api import make_generator
 from mtgnav.sensors.scan import Observation, ObservationError, Scan, real_number
 
-CLASSICAL = [g for g in available_generators() if g != "oracle"]
+CLASSICAL = [e.name for e in registry.ENTRIES if not e.shipped and not e.needs]
 
 
 def _bad_fields(obs):

@@ -6,7 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
-from mtgnav.cli.options import bag_input_options, dataset_config, odom_topic
+from mtgnav.cli.options import bag_input_options, bag_topics, dataset_config
+from mtgnav.world.classes import PROFILES
 
 
 def cmd_data_synth(args: argparse.Namespace) -> int:
@@ -65,12 +66,8 @@ def cmd_data_from_bag(args: argparse.Namespace) -> int:
     from mtgnav.data.from_bag import FromBagConfig, dataset_from_bag
 
     cfg = FromBagConfig(
-        cloud_topic=args.cloud_topic,
-        odom_topic=odom_topic(args),
+        **bag_topics(args),
         odom_source=args.odom_source,
-        pose_topic=args.pose_topic,
-        map_frame=args.map_frame or None,
-        base_frame=args.base_frame,
         block_seconds=args.block_seconds,
         gap_seconds=args.gap_seconds,
     )
@@ -124,7 +121,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         )
         q.add_argument(
             "--profile",
-            choices=["sidewalk", "offroad", "legged"],
+            choices=list(PROFILES),
             default=None,
             help="robot profile: what is traversable (default: the config's, sidewalk)",
         )
@@ -179,8 +176,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument("--map", required=True, type=Path, help="traversability map of the place")
     q.add_argument("--resolution", type=float, help="[m/pixel], required for colour PNG maps")
-    q.add_argument("--map-frame", default="map", help="frame of the poses ('' to skip the check)")
-    q.add_argument("--base-frame", default="base_link", help="robot frame (for a tf pose topic)")
     q.add_argument("--block-seconds", type=float, default=60.0, help="length of a time block")
     q.add_argument("--gap-seconds", type=float, default=10.0, help="gap left between blocks")
     q.add_argument("--out", required=True, type=Path, help="dataset folder to write")
@@ -189,5 +184,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="override, e.g. sensor.n_rings=32"
     )
-    q.add_argument("--profile", choices=["sidewalk", "offroad", "legged"], default=None)
+    q.add_argument("--profile", choices=list(PROFILES), default=None)
     q.set_defaults(func=cmd_data_from_bag, frames_per_world=None)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-DEFAULT_GENERATORS = ["mtg", "mtg1", "dlow", "cvae", "geometric", "library", "straight", "random"]
+from mtgnav.generators import registry
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -13,7 +13,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from mtgnav.evaluation.report import evaluate_dataset
 
     summary = evaluate_dataset(
-        args.generator or DEFAULT_GENERATORS,
+        args.generator or registry.names("table"),
         args.data,
         args.split,
         args.out,
@@ -41,16 +41,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser(
         "eval",
         help="evaluate generators on a dataset split: Table I, figures, report",
-        description="Run generators (registry names: mtg, mtg1, dlow, cvae use the shipped "
-        "weights; geometric, library, straight, random, oracle; or checkpoint folders) on a "
+        description=f"Run generators (registry names: {', '.join(registry.shipped_names())} "
+        "use the shipped weights; "
+        f"{', '.join(registry.evaluation_names()[len(registry.shipped_names()) :])}; or "
+        "checkpoint folders) on a "
         "split and write results.json, per_frame.csv, table.md, figures and report.md.",
     )
     q.add_argument(
         "--generator",
         action="append",
         help="name, checkpoint folder or LABEL=checkpoint (repeatable); checkpoints are "
-        "labelled by their run folder (default: mtg, mtg1, dlow, cvae, geometric, library, "
-        "straight, random)",
+        f"labelled by their run folder (default: {', '.join(registry.names('table'))})",
     )
     q.add_argument("--data", type=Path, required=True, help="dataset folder")
     q.add_argument("--split", default="test", help="train, val, test or all (default test)")

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mtgnav.generators.registry import shipped_names
+
 
 def cmd_export(args: argparse.Namespace) -> int:
     from mtgnav.models.export import export_checkpoint
@@ -22,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser(
         "export",
         help="export a trained generator to ONNX (opset 18) for ONNX Runtime",
-        description="Export a shipped generator (mtg, mtg1, dlow, cvae) or a checkpoint folder "
+        description=f"Export a shipped generator ({', '.join(shipped_names())}) or a checkpoint "
+        "folder "
         "to one ONNX file (opset 18; preprocessing and the GRU decoder inside the graph; the "
         "sampling noise an input; specs and lidar geometry as JSON metadata 'mtgnav'). The file "
         "is written only if ONNX Runtime reproduces torch to 1e-4; Planner(..., backend='onnx') "

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from mtgnav.cli.options import numbers, pair, pose
+from mtgnav.generators import registry
 
 
 def _navigate_options(q: argparse.ArgumentParser) -> None:
@@ -14,9 +15,10 @@ def _navigate_options(q: argparse.ArgumentParser) -> None:
         "--planner",
         action="append",
         metavar="NAME|CHECKPOINT",
-        help="shipped name, registered peer, checkpoint folder, 'oracle' or 'straight' "
-        "(benchmark: repeat it, a row may add +route and +gnss, e.g. mtg+route+gnss; default "
-        "mtg, mtg1, geometric, library, oracle)",
+        help="shipped name, registered peer (the simulation's own: "
+        f"{', '.join(n for n in registry.names() if registry.entry(n).needs - {'frame'})}) or "
+        "checkpoint folder (benchmark: repeat it, a row may add +route and +gnss, e.g. "
+        f"mtg+route+gnss; default {', '.join(registry.names('navigation'))})",
     )
     q.add_argument("--replan-hz", type=float, default=None, help="replanning rate (default 1)")
     q.add_argument("--config", type=Path, help="YAML of the loop's (benchmark's) settings")

@@ -6,6 +6,8 @@ import argparse
 import os
 from pathlib import Path
 
+from mtgnav.generators.registry import shipped_names
+
 
 def cmd_train(args: argparse.Namespace) -> int:
     from mtgnav.training import train_from_args
@@ -22,13 +24,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the command's parser(s) to ``sub``."""
     q = sub.add_parser(
         "train",
-        help="train a generator (mtg, mtg1, dlow, cvae)",
+        help=f"train a generator ({', '.join(shipped_names())})",
         description="Train from a YAML TrainConfig and/or a variant preset; key=value "
         "overrides follow (e.g. data=data/default out=runs/mtg lr=1e-3 max_minutes=30 "
         "loss.traversability=5). K, the sensor and the task come from the dataset's manifest.",
     )
     q.add_argument("--config", type=Path, help="YAML TrainConfig (partial files are fine)")
-    q.add_argument("--variant", choices=["mtg", "mtg1", "dlow", "cvae"], help="preset")
+    q.add_argument("--variant", choices=shipped_names(), help="preset")
     q.add_argument("--resume", action="store_true", help="continue the run in out=... ")
     q.add_argument("overrides", nargs="*", metavar="KEY=VALUE")
     q.set_defaults(func=cmd_train)

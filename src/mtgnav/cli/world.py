@@ -6,6 +6,8 @@ import argparse
 import glob
 from pathlib import Path
 
+from mtgnav.world.classes import PROFILES
+
 
 def cmd_world_generate(args: argparse.Namespace) -> int:
     from mtgnav._io import removed_on_error, writable_file
@@ -63,7 +65,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("map", type=Path, help="map file")
     q.add_argument("--out", type=Path, required=True, help="PNG file to write")
     q.add_argument("--resolution", type=float, help="[m/pixel], for a colour PNG without YAML")
-    q.add_argument(
-        "--profile", choices=["sidewalk", "offroad", "legged"], help="darken what it cannot cross"
-    )
+    q.add_argument("--profile", choices=list(PROFILES), help="darken what it cannot cross")
     q.set_defaults(func=cmd_world_show)

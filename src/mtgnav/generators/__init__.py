@@ -1,9 +1,7 @@
 """Trajectory generators behind one interface: the ``Generated`` output, the registry, the
-``EvalFrame`` passed around, and the classical peers (geometric, library, straight, random,
-oracle).
+``EvalFrame`` passed around, the classical peers (geometric, library, straight, random, oracle)
+and the privileged navigation planners (beeline, map-oracle).
 
-Importing the package registers the built-in peers with ``make_generator``; the learned models
-register themselves when ``mtgnav.models`` is imported.
+``registry`` is the one list of names; a generator's module is imported only when it is built
+(``api.make_generator``), so importing this package loads none of them.
 """
-
-from mtgnav.generators import peers as _peers  # noqa: F401  (registers the built-ins)

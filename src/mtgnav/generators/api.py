@@ -2,14 +2,15 @@
 
 A generator maps an ``Observation`` to ``Generated`` trajectories; the evaluation harness, the
 figures and the planner call it the same way and never ask which generator it is. Built-in
-generators register a factory under a name; learned models are loaded from a checkpoint path
-by a loader that the models package registers with ``register_checkpoint_loader``.
+generators are named in ``generators.registry`` (a module path and class each, imported on
+first use); learned models are loaded from a checkpoint path by
+``registry.CHECKPOINT_LOADER``.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
@@ -17,11 +18,13 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 from mtgnav.errors import MtgnavError
+from mtgnav.generators.registry import CHECKPOINT_LOADER, entry, evaluation_names, names
 from mtgnav.sensors.scan import Observation
 from mtgnav.spec import SensorSpec, TaskSpec
 
 if TYPE_CHECKING:
     from mtgnav.generators.frame import EvalFrame
+    from mtgnav.world.grid import SemanticMap
 
 
 @dataclass
@@ -82,34 +85,15 @@ class GeneratorError(MtgnavError, ValueError):
     """A generator name or checkpoint path that cannot be opened."""
 
 
-Factory = Callable[..., TrajectoryGenerator | FrameGenerator]
-CheckpointLoader = Callable[..., TrajectoryGenerator]
-
-_REGISTRY: dict[str, Factory] = {}
-_CHECKPOINT_LOADER: list[CheckpointLoader] = []  # at most one, set by the models package
-
-
-def register_generator(name: str) -> Callable[[Factory], Factory]:
-    """Decorator: register ``factory(**kwargs) -> generator`` under ``name``."""
-
-    def deco(factory: Factory) -> Factory:
-        if name in _REGISTRY:
-            raise ValueError(f"a generator named {name!r} is already registered")
-        _REGISTRY[name] = factory
-        return factory
-
-    return deco
-
-
-def register_checkpoint_loader(loader: CheckpointLoader) -> CheckpointLoader:
-    """Set the callable ``loader(path, **kwargs) -> generator`` that opens model checkpoints."""
-    _CHECKPOINT_LOADER[:] = [loader]
-    return loader
+def _resolve(target: str):
+    """The object ``"module:attribute"`` names (the module imported now)."""
+    module, attr = target.split(":")
+    return getattr(importlib.import_module(module), attr)
 
 
 def available_generators() -> list[str]:
     """Names of the registered generators, sorted."""
-    return sorted(_REGISTRY)
+    return sorted(names())
 
 
 def make_generator(
@@ -117,27 +101,34 @@ def make_generator(
     *,
     task: TaskSpec | None = None,
     sensor: SensorSpec | None = None,
+    world: SemanticMap | None = None,
     **kwargs,
-) -> TrajectoryGenerator:
+) -> TrajectoryGenerator | FrameGenerator:
     """Build a registered generator by name, or load a checkpoint from an existing path.
 
     ``task`` and ``sensor`` are the specs of the data the generator will run on (a dataset's,
     a robot's): a classical peer is built for them (None: the spec defaults); a learned model
     is refused with an error naming every differing field when it was trained for others
-    (None: not checked). Other keyword arguments go to the factory (a built-in's config
+    (None: not checked). ``world`` is the true map, for a generator that needs it (the
+    navigation oracle). Other keyword arguments go to the factory (a built-in's config
     fields) or to the loader.
     """
     key = os.fspath(name_or_path)
-    if key in _REGISTRY:
-        return _REGISTRY[key](task=task, sensor=sensor, **kwargs)
-    if _CHECKPOINT_LOADER and Path(key).exists():
-        return _CHECKPOINT_LOADER[0](Path(key), task=task, sensor=sensor, **kwargs)
-    if not _CHECKPOINT_LOADER:
-        hint = "no checkpoint loader is registered"
-    else:
-        hint = f"no checkpoint exists at {key!r}"
+    e = entry(key)
+    if e is not None:
+        if "map" in e.needs:
+            if world is None:
+                raise GeneratorError(
+                    f"generator {key!r} needs the true map of the world: it drives only in "
+                    f"simulation (`mtgnav navigate --planner {key}`)"
+                )
+            kwargs["world"] = world
+        return _resolve(e.factory).registered(key, task=task, sensor=sensor, **kwargs)
+    if Path(key).exists():
+        return _resolve(CHECKPOINT_LOADER)(Path(key), task=task, sensor=sensor, **kwargs)
     raise GeneratorError(
-        f"unknown generator {key!r}: registered generators are {available_generators()}; {hint}"
+        f"unknown generator {key!r}: registered generators are {available_generators()}; "
+        f"no checkpoint exists at {key!r}"
     )
 
 
@@ -149,7 +140,7 @@ def generator_label(spec: str | os.PathLike) -> tuple[str, str]:
     variant can be evaluated side by side; a registered name is its own label.
     """
     key = os.fspath(spec)
-    if key in _REGISTRY:
+    if entry(key) is not None:
         return key, key
     if "=" in key and not Path(key).exists():
         label, target = key.split("=", 1)
@@ -177,10 +168,16 @@ def make_labelled_generators(
             f"generators {twice} are given more than once; label each, e.g. --generator "
             "mine=runs/a/checkpoints/best --generator theirs=runs/b/checkpoints/best"
         )
+    navigation = [t for _, t in labelled if entry(t) is not None and t not in evaluation_names()]
+    if navigation:
+        raise GeneratorError(
+            f"generators {navigation} are told the goal (or the map) of a navigation run, which "
+            f"an evaluation frame has not; evaluated by name: {evaluation_names()}"
+        )
     gens = []
     for label, target in labelled:
         gen = make_generator(target, task=task, sensor=sensor)
-        if target not in _REGISTRY:
+        if entry(target) is None:
             gen.name = label
         gens.append(gen)
     return gens

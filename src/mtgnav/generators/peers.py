@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mtgnav.config import ConfigError, from_dict
-from mtgnav.generators.api import Generated, register_generator
+from mtgnav.generators.api import Generated
 from mtgnav.generators.perception import (
     PerceptionConfig,
     build_obstacle_grid,
@@ -71,6 +71,21 @@ def _waypoint_arclengths(horizon: float, n: int) -> np.ndarray:
     return horizon * np.arange(1, n + 1) / n  # (n,) origin excluded, like the ground truth
 
 
+class _Peer:
+    """What the registry builds a peer with: ``config_class`` from the keyword arguments."""
+
+    config_class: type
+
+    @classmethod
+    def registered(
+        cls, name: str, task: TaskSpec | None = None, sensor: SensorSpec | None = None, **kw
+    ):
+        """The peer registered as ``name`` for ``task`` / ``sensor`` (None: the defaults), its
+        config from ``kw`` (the config's fields; others are refused naming them)."""
+        cfg = from_dict(cls.config_class, kw, where=f"generator {name!r}")
+        return cls(task or TaskSpec(), sensor or SensorSpec(), cfg)
+
+
 # ---------------------------------------------------------------------------- geometric
 
 
@@ -104,10 +119,11 @@ class GeometricConfig:
             raise ConfigError("GeometricConfig.clearance_falloff must be > 0")
 
 
-class GeometricPeer:
+class GeometricPeer(_Peer):
     """Obstacle grid from the scans, inflated costmap, one Dijkstra to all arc targets."""
 
     name = "geometric"
+    config_class = GeometricConfig
 
     def __init__(self, task: TaskSpec, sensor: SensorSpec, cfg: GeometricConfig | None = None):
         self.task, self.sensor = task, sensor
@@ -191,7 +207,7 @@ class LibraryConfig:
             )
 
 
-class LibraryPeer:
+class LibraryPeer(_Peer):
     """Constant-curvature arcs; those passing within robot radius of lidar obstacles are pruned.
 
     The K outputs are farthest-point spread among the free arcs, starting from the one closest
@@ -200,6 +216,7 @@ class LibraryPeer:
     """
 
     name = "library"
+    config_class = LibraryConfig
 
     def __init__(self, task: TaskSpec, sensor: SensorSpec, cfg: LibraryConfig | None = None):
         self.task, self.sensor = task, sensor
@@ -248,10 +265,11 @@ class StraightConfig:
     nothing to set beyond the task."""
 
 
-class StraightPeer:
+class StraightPeer(_Peer):
     """K copies of the straight line ahead over the task's horizon, whatever the observation."""
 
     name = "straight"
+    config_class = StraightConfig
 
     def __init__(self, task: TaskSpec, sensor: SensorSpec, cfg: StraightConfig | None = None):
         self.task, self.sensor = task, sensor
@@ -271,13 +289,14 @@ class RandomConfig:
     seed: int = 0
 
 
-class RandomPeer:
+class RandomPeer(_Peer):
     """Cubic Bezier curves leaving the robot straight ahead and ending at a uniformly random
     bearing (within the task's field of view) at the task's horizon [m], waypoints spread evenly
     along the curve; the random stream is seeded once, so a run over the same frames in the
     same order is reproducible."""
 
     name = "random"
+    config_class = RandomConfig
 
     def __init__(self, task: TaskSpec, sensor: SensorSpec, cfg: RandomConfig | None = None):
         self.task, self.sensor = task, sensor
@@ -319,7 +338,7 @@ class OracleConfig:
             raise ConfigError(f"OracleConfig.k must be >= 1 or None, got {self.k}")
 
 
-class OracleGenerator:
+class OracleGenerator(_Peer):
     """Returns the ground-truth paths of the frame (the table's reference row).
 
     With ``k`` set, the G paths are repeated cyclically or truncated to k (truncation lowers
@@ -327,6 +346,7 @@ class OracleGenerator:
     """
 
     name = "oracle"
+    config_class = OracleConfig
 
     def __init__(
         self,
@@ -343,18 +363,3 @@ class OracleGenerator:
         if len(gt) == 0:
             return Generated(np.zeros((k, gt.shape[1], 2), np.float32))
         return Generated(gt[np.arange(k) % len(gt)])
-
-
-def _register(name: str, cls, cfg_cls) -> None:
-    def factory(task: TaskSpec | None = None, sensor: SensorSpec | None = None, **kw):
-        cfg = from_dict(cfg_cls, kw, where=f"generator {name!r}")
-        return cls(task or TaskSpec(), sensor or SensorSpec(), cfg)
-
-    register_generator(name)(factory)
-
-
-_register("geometric", GeometricPeer, GeometricConfig)
-_register("library", LibraryPeer, LibraryConfig)
-_register("straight", StraightPeer, StraightConfig)
-_register("random", RandomPeer, RandomConfig)
-_register("oracle", OracleGenerator, OracleConfig)

@@ -13,14 +13,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mtgnav.generators.api import Generated, register_checkpoint_loader, register_generator
+from mtgnav.generators.api import Generated
+from mtgnav.generators.registry import shipped_names
 from mtgnav.models.checkpoint import load_model
 from mtgnav.models.model import MTGModel, observation_to_batch
 from mtgnav.sensors.scan import Observation
 from mtgnav.spec import SensorSpec, TaskSpec
 
 SHIPPED = Path(__file__).resolve().parent.parent / "assets" / "checkpoints"
-SHIPPED_NAMES = ("mtg", "mtg1", "cvae", "dlow")
+SHIPPED_NAMES = shipped_names()
 
 
 class LearnedGenerator:
@@ -32,6 +33,13 @@ class LearnedGenerator:
         self.name = name
         self.threads = threads
         self.task, self.sensor = model.task, model.sensor
+
+    @classmethod
+    def registered(
+        cls, name: str, task: TaskSpec | None = None, sensor: SensorSpec | None = None, **kw
+    ) -> LearnedGenerator:
+        """The registry's factory: the weights shipped as ``name`` (see ``load_learned``)."""
+        return load_learned(shipped_checkpoint(name), name=name, task=task, sensor=sensor, **kw)
 
     def generate(self, obs: Observation) -> Generated:
         if self.threads:
@@ -63,10 +71,3 @@ def shipped_checkpoint(name: str) -> Path:
             f"`mtgnav train --variant {name} ...` and pass the checkpoint folder instead"
         )
     return path
-
-
-register_checkpoint_loader(load_learned)
-for _name in SHIPPED_NAMES:
-    register_generator(_name)(
-        lambda _n=_name, **kw: load_learned(shipped_checkpoint(_n), name=_n, **kw)
-    )

@@ -2,7 +2,6 @@
 
 - ``world``: the world a run happens in (map, scene, solid obstacles, pedestrians, pairs);
 - ``robot``: unicycle with limits and a pure-pursuit follower;
-- ``privileged``: the oracle (ground truth at each replanning pose) and straight-to-the-goal;
 - ``loop``: ``navigate`` (sensing, replanning, the no-clear-path rule, how a run ends);
 - ``metrics``: success, collisions and non-traversable distance per km, SPL, BARN score;
 - ``benchmark``: every planner on the same pairs; ``commands``: what the CLI runs;

@@ -33,10 +33,11 @@ from tqdm import tqdm
 import mtgnav
 from mtgnav._io import atomic_write_json, atomic_write_text, writable_dir
 from mtgnav.config import ConfigError, to_dict
+from mtgnav.generators import registry
+from mtgnav.generators.api import make_generator
 from mtgnav.navigation.gnss import GnssConfig, GnssLocalisation
 from mtgnav.navigation.loop import NT_CLASSES, NavConfig, NavRun, navigate
 from mtgnav.navigation.metrics import barn_score, spl, summarize
-from mtgnav.navigation.privileged import GroundTruthOracle, StraightToGoal
 from mtgnav.navigation.routes import DegradeConfig, WalkwayGraph, degraded_route, walkway_graph
 from mtgnav.navigation.world import (
     NavigationError,
@@ -55,21 +56,9 @@ from mtgnav.world.procedural import CampusConfig
 
 log = logging.getLogger(__name__)
 
-DEFAULT_PLANNERS = ["mtg", "mtg1", "geometric", "library", "oracle"]
-OTHER_PLANNERS = ["dlow", "cvae", "straight", "random"]  # selectable with --planner
-QUICK_PLANNERS = ["geometric", "library", "straight", "oracle"]
+DEFAULT_PLANNERS = registry.names("navigation")
+QUICK_PLANNERS = registry.names("quick")
 ROW_OPTIONS = ("route", "gnss")  # a row "mtg+route+gnss": MTG with the degraded route and GNSS
-LABELS = {
-    "mtg": "MTG",
-    "mtg1": "MTG^1 (no attention)",
-    "dlow": "DLOW",
-    "cvae": "CVAE",
-    "geometric": "geometric (lidar map-then-plan)",
-    "library": "library (41 arcs)",
-    "straight": "straight to the goal",
-    "random": "random",
-    "oracle": "ground truth (oracle)",
-}
 
 
 PLAN_STAGES = ("binning", "model", "safety", "choice")  # reported per run (runs.csv)
@@ -94,7 +83,7 @@ def parse_row(name: str) -> tuple[str, frozenset[str]]:
 def row_label(name: str) -> str:
     """The table's label of a row: the planner's label and its options."""
     planner, options = parse_row(name)
-    return " + ".join([LABELS.get(planner, planner), *(o for o in ROW_OPTIONS if o in options)])
+    return " + ".join([registry.label(planner), *(o for o in ROW_OPTIONS if o in options)])
 
 
 def benchmark_rows(planners: list[str], route: bool, gnss: bool) -> list[str]:
@@ -199,8 +188,9 @@ def procedural_worlds(n: int, seed: int) -> list[WorldSource]:
 
 
 def make_planner(name: str, world: NavWorld) -> Planner:
-    """A fresh planner of ``name`` (registered generator, shipped name, checkpoint folder,
-    ``oracle`` or ``straight``) for ``world``'s sensor and task.
+    """A fresh planner of ``name`` (registered generator or checkpoint folder) for ``world``'s
+    sensor and task; a generator that needs the map or the goal (``registry.Entry.needs``) is
+    built afresh for ``world``, the others once per process.
 
     Its safety check ignores returns within the robot's radius only (a real robot's own body
     needs the planner's default 1 m; the simulated lidar never sees the robot, and a pedestrian
@@ -208,10 +198,8 @@ def make_planner(name: str, world: NavWorld) -> Planner:
     """
     settings = world.settings
     task, sensor = settings.task, settings.sensor
-    if name == "oracle":
-        gen = GroundTruthOracle(world.map, task)
-    elif name == "straight":
-        gen = StraightToGoal(task)
+    if privileged(name):
+        gen = make_generator(name, task=task, sensor=sensor, world=world.map)
     else:
         key = (name, repr(sensor), repr(task))
         if key not in _GENERATORS:  # loaded once per process, reset per run
@@ -225,6 +213,21 @@ def make_planner(name: str, world: NavWorld) -> Planner:
 
 
 _GENERATORS: dict[tuple[str, str, str], Any] = {}  # per process: the last learned generator
+
+
+def privileged(name: str) -> bool:
+    """Whether the generator registered as ``name`` is told the map or the goal (a simulation
+    planner); NavigationError for one that reads the evaluation frame, which no run has."""
+    entry = registry.entry(name)
+    if entry is None:
+        return False
+    if "frame" in entry.needs:
+        others = [n for n in registry.names() if "goal" in registry.entry(n).needs]
+        raise NavigationError(
+            f"planner {name!r} reads the evaluation frame's ground truth, which a navigation run "
+            f"does not have; the navigation planners that are told the goal: {others}"
+        )
+    return bool(entry.needs & {"map", "goal"})
 
 
 def pin_threads() -> None:

@@ -34,6 +34,7 @@ from mtgnav.navigation.benchmark import (
     pair_route,
     parse_row,
     pin_threads,
+    privileged,
     procedural_worlds,
     run_benchmark,
     run_row,
@@ -340,7 +341,7 @@ def _quick_sensor(cfg: BenchmarkConfig, planners: list[str]) -> BenchmarkConfig:
     from mtgnav.planning import Planner
 
     for name in planners:
-        if name in ("oracle", "straight"):
+        if privileged(name):
             continue
         try:
             Planner(name, sensor=cfg.settings.sensor, task=cfg.settings.task)

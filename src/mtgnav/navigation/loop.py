@@ -37,7 +37,7 @@ import numpy as np
 from tqdm import tqdm
 
 from mtgnav.config import ConfigError
-from mtgnav.navigation.privileged import Privileged
+from mtgnav.generators.privileged import Privileged
 from mtgnav.navigation.robot import MotionConfig, Pursuit, pursuit_command, step, turn_command
 from mtgnav.navigation.world import NavigationError, NavWorld
 from mtgnav.planning import Planner

@@ -33,9 +33,9 @@ from mtgnav.errors import MtgnavError
 from mtgnav.generators.api import (
     FrameGenerator,
     TrajectoryGenerator,
-    available_generators,
     make_generator,
 )
+from mtgnav.generators.registry import shipped_names
 from mtgnav.planning.critics import Critic, PathContext, choose, evaluate, paper_critics
 from mtgnav.planning.history import HistoryConfig, ScanHistory, Sensed, sensed_from_clouds
 from mtgnav.planning.safety import SafetyCheck, SafetyConfig, truncate_paths
@@ -45,7 +45,7 @@ from mtgnav.spec import SensorSpec, TaskSpec
 
 STATUSES = ("ok", "no_goal", "no_clear_path", "goal_behind", "goal_reached")
 BACKENDS = ("torch", "onnx")
-SHIPPED = ("mtg", "mtg1", "dlow", "cvae")
+SHIPPED = shipped_names()
 
 
 class PlanningError(MtgnavError, ValueError):
@@ -276,10 +276,7 @@ def _load(
                 "not one (make it with `mtgnav export --generator NAME --out FILE.onnx`)"
             )
         return OnnxGenerator(name_or_path)
-    key = os.fspath(name_or_path)
-    if key not in available_generators():
-        import mtgnav.models.generator  # noqa: F401  (registers mtg, mtg1, ... and checkpoints)
-    return make_generator(key, task=task, sensor=sensor)
+    return make_generator(os.fspath(name_or_path), task=task, sensor=sensor)
 
 
 class Planner:
@@ -324,7 +321,7 @@ class Planner:
 
     @classmethod
     def from_pretrained(cls, name: str, *, backend: str = "torch", **kwargs) -> Planner:
-        """A planner around shipped weights: "mtg", "mtg1", "dlow" or "cvae".
+        """A planner around shipped weights (``SHIPPED``: "mtg", "mtg1", "dlow", "cvae").
 
         With ``backend="onnx"`` the weights are exported once (in a child process, so this one
         never imports torch) and cached; see ``onnx_backend.pretrained_onnx``.

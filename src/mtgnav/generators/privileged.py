@@ -4,10 +4,12 @@ Both are ordinary ``TrajectoryGenerator`` objects behind ``mtgnav.planning.Plann
 are checked and chosen like every other generator) with one extra hook, ``observe(pose,
 goal)``, that the loop calls just before each ``Planner.plan``:
 
-- ``GroundTruthOracle`` (``oracle``): the ground-truth paths at the robot's true pose, from the
-  ``GroundTruthPlanner`` on the true map: the upper bound on what a generator could give;
-- ``StraightToGoal`` (``straight``): the straight line of the task's horizon towards the goal,
-  its bearing clipped to the field of view (K copies): a beeline with the planner's checks.
+- ``GroundTruthOracle`` (``map-oracle``; needs the map and the goal): the ground-truth paths at
+  the robot's true pose, from the ``GroundTruthPlanner`` on the true map: the upper bound on
+  what a generator could give;
+- ``StraightToGoal`` (``beeline``; needs the goal): the straight line of the task's
+  horizon towards the goal, its bearing clipped to the field of view (K copies): a beeline
+  with the planner's checks.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from mtgnav.groundtruth import GroundTruthConfig, GroundTruthPlanner
 from mtgnav.groundtruth.paths import resample_polyline
 from mtgnav.groundtruth.planner import dijkstra, nearest_free, string_pull, trace_path
 from mtgnav.sensors.scan import Observation
-from mtgnav.spec import TaskSpec
+from mtgnav.spec import SensorSpec, TaskSpec
 from mtgnav.world.grid import SemanticMap, to_robot_frame
 
 
@@ -45,7 +47,7 @@ class GroundTruthOracle:
     "no clear path".
     """
 
-    name = "oracle"
+    name = "map-oracle"
 
     def __init__(
         self,
@@ -62,6 +64,17 @@ class GroundTruthOracle:
         )
         self.pose = np.zeros(3)
         self.goal = np.full(2, np.inf)
+
+    @classmethod
+    def registered(
+        cls,
+        name: str,
+        task: TaskSpec | None = None,
+        sensor: SensorSpec | None = None,
+        world: SemanticMap | None = None,
+    ) -> GroundTruthOracle:
+        """The registry's factory: the oracle on the true map ``world`` for ``task``."""
+        return cls(world, task or TaskSpec())
 
     def observe(self, pose: np.ndarray, goal: np.ndarray) -> None:
         self.pose = np.asarray(pose, dtype=np.float64)
@@ -108,11 +121,18 @@ class StraightToGoal:
     """K copies of the straight line towards the goal over the task's horizon [m], its bearing
     clipped to +-half the field of view."""
 
-    name = "straight"
+    name = "beeline"
 
     def __init__(self, task: TaskSpec):
         self.task = task
         self.bearing = 0.0
+
+    @classmethod
+    def registered(
+        cls, name: str, task: TaskSpec | None = None, sensor: SensorSpec | None = None
+    ) -> StraightToGoal:
+        """The registry's factory: the line for ``task`` (None: the defaults)."""
+        return cls(task or TaskSpec())
 
     def observe(self, pose: np.ndarray, goal: np.ndarray) -> None:
         rel = to_robot_frame(np.asarray(goal, dtype=np.float64), pose)
