@@ -8,9 +8,11 @@ also run on a copy of the package with a violation planted, to show that it can 
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -46,6 +48,23 @@ def plant(src: Path, module: str, line: str) -> None:
     path.write_text(path.read_text() + f"\n\ndef _planted():\n    {line}\n")
 
 
+def layers() -> list[str]:
+    contracts = tomllib.loads(PYPROJECT.read_text())["tool"]["importlinter"]["contracts"]
+    return next(c for c in contracts if c["id"] == "layers")["layers"]
+
+
+def test_every_top_level_module_is_a_required_layer():
+    named = [m for layer in layers() for m in re.split(r"\s*[|:]\s*", layer.strip())]
+    assert not [m for m in named if m.startswith("(")], "an optional layer goes quiet on a rename"
+    modules = {
+        f"mtgnav.{p.stem}"
+        for p in PACKAGE.iterdir()
+        if (p.suffix == ".py" and p.stem != "__init__") or (p / "__init__.py").exists()
+    }
+    assert modules == set(named), f"not in the contracts: {sorted(modules - set(named))}; " \
+        f"in the contracts but gone: {sorted(set(named) - modules)}"  # fmt: skip
+
+
 def test_the_package_keeps_its_layer_order():
     result = lint(PACKAGE.parent)
     assert result.returncode == 0, result.stdout + result.stderr
@@ -62,6 +81,11 @@ def test_the_package_keeps_its_layer_order():
         ("mtgnav.models.losses", "import mtgnav.data.dataset", "mtgnav.models is not allowed"),
         # The planner may sit above training but must not use it.
         ("mtgnav.planning", "import mtgnav.training.loop", "mtgnav.planning is not allowed"),
+        # The bottom layer is ordered: spec reads config, so config may not read spec (a cycle).
+        ("mtgnav.config", "import mtgnav.spec", "mtgnav.config is not allowed to import"),
+        ("mtgnav.metrics", "import mtgnav.metrics_torch", "mtgnav.metrics is not allowed to"),
+        # bags is a required layer: below the planners that replay bags.
+        ("mtgnav.bags.io", "import mtgnav.navigation.loop", "mtgnav.bags is not allowed to"),
     ],
 )
 def test_a_planted_upward_import_breaks_the_contract(tmp_path, module, line, message):
