@@ -165,7 +165,8 @@ class SensorSpec:
         lo, hi = self.elevation_min_deg, self.elevation_max_deg
         if not (-90 < lo <= hi < 90):
             raise ConfigError(
-                f"SensorSpec elevations must satisfy -90 < min <= max < 90 [deg], got {lo}, {hi}"
+                "SensorSpec.elevation_min_deg and elevation_max_deg (the elevations) must satisfy "
+                f"-90 < min <= max < 90 [deg], got {lo}, {hi}"
             )
         if (self.n_rings == 1) != (lo == hi):
             raise ConfigError(

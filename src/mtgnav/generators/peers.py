@@ -288,6 +288,11 @@ class RandomConfig:
 
     seed: int = 0
 
+    def __post_init__(self) -> None:
+        whole = isinstance(self.seed, int | np.integer) and not isinstance(self.seed, bool)
+        if not whole or self.seed < 0:
+            raise ConfigError(f"RandomConfig.seed must be an integer >= 0, got {self.seed!r}")
+
 
 class RandomPeer(_Peer):
     """Cubic Bezier curves leaving the robot straight ahead and ending at a uniformly random

@@ -263,7 +263,7 @@ class LossConfig:
 
     # Method.
     # coverage: each ground-truth path to its nearest generated path by average Hausdorff
-    #   distance (Eq. fianl_cvae_loss); nearest: classic min-of-K, the same assignment by the
+    #   distance (the paper's L_CVAE); nearest: classic min-of-K, the same assignment by the
     #   index-aligned mean waypoint distance (ADE), which is also the distance penalised.
     reconstruction_mode: Literal["coverage", "nearest"] = "nearest"
     diversity_mode: Literal["mtg", "dlow", "none"] = "mtg"

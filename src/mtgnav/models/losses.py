@@ -73,15 +73,15 @@ def unique_assignment(dist: torch.Tensor, gt_mask: torch.Tensor) -> torch.Tensor
 
 
 def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
-    """KL(N(mu, diag(exp(logvar))) || N(0, I)) summed over L, mean over the batch (Eq.
-    fianl_cvae_loss, first term). mu, logvar: (B, L) -> ()."""
+    """KL(N(mu, diag(exp(logvar))) || N(0, I)) summed over L, mean over the batch (the paper's
+    L_CVAE, first term). mu, logvar: (B, L) -> ()."""
     return (-0.5 * (1 + logvar - mu.square() - logvar.exp()).sum(-1)).mean()
 
 
 def reconstruction_loss(
     dist: torch.Tensor, nearest: torch.Tensor, gt_mask: torch.Tensor
 ) -> torch.Tensor:
-    """Distance of each valid ground truth to its nearest generated path (Eq. fianl_cvae_loss).
+    """Distance of each valid ground truth to its nearest generated path (the paper's L_CVAE).
 
     The gather passes gradient to that nearest path only. With ``dist`` the average Hausdorff
     distance this is the paper's coverage loss; with the ADE it is the classic min-of-K loss.

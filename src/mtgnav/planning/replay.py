@@ -94,7 +94,8 @@ class ReplayConfig(Topics):
         outs = [self.path_topic, self.markers_topic, self.status_topic]
         if len(set(outs)) < 3 or set(outs) & {self.cloud_topic, self.odom_topic}:
             raise ConfigError(
-                f"ReplayConfig: output topics {outs} must be distinct from the inputs"
+                f"ReplayConfig.path_topic, markers_topic, status_topic: output topics {outs} "
+                "must be distinct from each other and from the inputs"
             )
         if self.goal_map is not None and not self.pose_topic:
             raise ConfigError("ReplayConfig.goal_map needs a pose_topic (--pose-topic)")
