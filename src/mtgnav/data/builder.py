@@ -19,6 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 import mtgnav
+from mtgnav import seeds
 from mtgnav._io import atomic_write_json, writable_dir
 from mtgnav.config import ConfigError, from_dict, to_dict
 from mtgnav.data.format import (
@@ -127,7 +128,7 @@ _VIEW_STATS = ("view_dropped_paths", "view_changed_frames", "view_emptied_frames
 
 def world_seed(base: int, index: int) -> int:
     """Independent, reproducible seed of world ``index`` of a dataset seeded ``base``."""
-    return int(np.random.SeedSequence([base, index]).generate_state(1)[0])
+    return seeds.world_seed(base, index, "dataset")
 
 
 def world_mount_height(cfg: DatasetConfig, seed: int) -> float:

@@ -2,8 +2,8 @@
 
 Worlds are a dataset's test split (``--data``: its maps and settings from the manifest and
 shards) or fresh procedural campuses (``--worlds N``: world i is seeded
-``data.builder.world_seed(seed, i)``, so the default benchmark seed 1 never meets the default
-dataset's worlds, seed 0). Pairs are drawn per world (``world.sample_pairs``) from the
+``seeds.world_seed(seed, i, "navigation")``, a purpose of its own, so no benchmark seed meets
+the worlds of a dataset of any seed). Pairs are drawn per world (``world.sample_pairs``) from the
 benchmark seed; each pair carries the seed of its run (pedestrians, sensor and motion noise),
 the same for every planner. Each pair runs all planners in one worker process, each planner
 reset to a fresh state (its own random stream restarts), so results do not depend on the
@@ -50,6 +50,7 @@ from mtgnav.navigation.world import (
 from mtgnav.planning import Planner, PlannerConfig, SafetyConfig
 from mtgnav.planning.navigator import Navigator
 from mtgnav.planning.route import Route
+from mtgnav.seeds import world_seed
 from mtgnav.spec import SensorSpec
 from mtgnav.world.grid import SemanticMap
 from mtgnav.world.procedural import CampusConfig
@@ -177,14 +178,12 @@ def check_workers(workers: int) -> None:
 
 
 def procedural_worlds(n: int, seed: int) -> list[WorldSource]:
-    """``n`` fresh campuses seeded ``world_seed(seed, i)``."""
-    from mtgnav.data.builder import world_seed
-
+    """``n`` fresh campuses seeded ``world_seed(seed, i, "navigation")``."""
     if n < 1:
         raise ConfigError(f"--worlds {n}: navigate in at least 1 world")
     if n > MAX_WORLDS:
         raise ConfigError(f"--worlds {n:,} exceeds the bound {MAX_WORLDS:,}")
-    return [WorldSource(f"bench-{i:02d}", world_seed(seed, i)) for i in range(n)]
+    return [WorldSource(f"bench-{i:02d}", world_seed(seed, i, "navigation")) for i in range(n)]
 
 
 def make_planner(name: str, world: NavWorld) -> Planner:
