@@ -13,6 +13,7 @@ from mtgnav.planning.critics import (
     DeadEnd,
     PathContext,
     Progress,
+    RouteFollow,
     Traversability,
     Visited,
     choose,
@@ -43,6 +44,19 @@ def test_progress_is_the_distance_from_the_last_waypoint_to_the_target():
     cost = Progress().score(ctx(target=np.array([10.0, 2.0])))
     assert cost == pytest.approx([2.0, math.hypot(10.0, 8.0), math.hypot(10.0, 12.0)])
     assert Progress().score(ctx()).tolist() == [0.0, 0.0, 0.0]  # no target
+
+
+def test_route_is_the_mean_clipped_distance_of_the_waypoints_from_the_way_ahead():
+    # the way ahead runs 2 m left of the ahead path and on beyond its end
+    way = np.array([[0.0, 2.0], [30.0, 2.0]])
+    cost = RouteFollow(radius=6.0).score(ctx(route=way))
+    # ahead: 2 m off everywhere; left: 0.5, 3, 5.5, 6 (clipped from 8); right: 4.5, then 6s
+    assert cost == pytest.approx([2.0, (0.5 + 3.0 + 5.5 + 6.0) / 4, (4.5 + 18.0) / 4])
+    # at a junction the branch the route takes wins: it turns left 2 m ahead (3-10 m off)
+    fork = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 20.0]])
+    cost = RouteFollow().score(ctx(route=fork))
+    assert cost == pytest.approx([(0.5 + 3.0 + 5.5 + 8.0) / 4, 2.0, (2.5 + 5 + 7.5 + 10) / 4])
+    assert RouteFollow().score(ctx()).tolist() == [0.0, 0.0, 0.0]  # no way: no-op
 
 
 def test_visited_is_the_share_of_waypoints_near_places_visited_before():

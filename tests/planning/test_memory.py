@@ -1,5 +1,7 @@
 """The navigator's memory: places every few metres, dead ends, frontiers, the best branch."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -43,3 +45,38 @@ def test_the_best_frontier_is_nearest_the_goal_counting_the_way_there():
 def test_its_config_is_checked():
     with pytest.raises(ConfigError, match="spacing"):
         MemoryConfig(spacing=0.0)
+
+
+def corridor() -> PlaceGraph:
+    """A scripted small world: the robot drives 24 m east down a corridor that ends; at x = 9
+    it saw a side branch open to the north, ending at (9, 12)."""
+    g = PlaceGraph(MemoryConfig(spacing=3.0, detour_weight=0.5))
+    for x in np.arange(0.0, 24.01, 0.5):
+        g.visit(np.array([x, 0.0]), odometer=x)
+        if x == 9.0:
+            g.add_frontiers(np.array([[9.0, 12.0]]))
+    return g
+
+
+def test_the_way_to_a_frontier_leads_back_along_the_places_driven_then_out():
+    g = corridor()  # places at x = 0, 3.5, ..., 21; the robot at 24 is at the place at 21
+    way = g.way_to(np.array([9.0, 12.0]))
+    # back west through the places to the one the branch was seen from (x = 7), then north
+    assert way[:, 0].tolist() == [21.0, 17.5, 14.0, 10.5, 7.0, 9.0]
+    assert way[-1].tolist() == [9.0, 12.0] and (way[:-1, 1] == 0.0).all()
+    # its length is what the frontier costs: 3 m to the place, 14 m back, 12.2 m out
+    assert g.way_lengths(np.array([24.0, 0.0])) == pytest.approx([3 + 14 + math.hypot(2, 12)])
+
+
+def test_the_best_frontier_counts_the_way_along_the_graph_not_the_straight_line():
+    g = corridor()
+    # a branch seen from the start beyond the corridor's wall: 8 m from the robot in a
+    # straight line, but 3 + 21 + 25.3 m along the way there
+    g.frontiers.append(np.array([24.0, 8.0]))
+    g.seen_from.append(0)
+    here, goal = np.array([24.0, 0.0]), np.array([24.0, 20.0])
+    # (9, 12): 17 + 0.5 * 29.2 = 31.6; (24, 8): 12 + 0.5 * 49.3 = 36.6
+    assert g.best_frontier(here, goal).tolist() == [9.0, 12.0]
+    # counted in a straight line (no places: no way) the wall's far side would win
+    g.current = None
+    assert g.best_frontier(here, goal).tolist() == [24.0, 8.0]

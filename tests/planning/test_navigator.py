@@ -110,7 +110,8 @@ def test_no_clear_path_turns_in_steps_then_gives_up_as_stuck():
 
 
 class Carrot:
-    """A route whose carrot is a fixed map-frame point."""
+    """A route whose carrot is a fixed map-frame point, and the way ahead its straight line
+    from where it was last asked."""
 
     def __init__(self, point):
         self.point, self.asked = np.asarray(point, float), []
@@ -118,6 +119,9 @@ class Carrot:
     def carrot(self, position, reach):
         self.asked.append((position.copy(), reach))
         return self.point
+
+    def ahead(self, length):
+        return np.stack([self.asked[-1][0], self.point])
 
 
 def test_with_a_route_progress_aims_at_the_carrot_not_the_goal():
@@ -144,13 +148,69 @@ def test_stalled_progress_marks_a_dead_end_and_backtracks_to_the_best_frontier()
     nav = navigator(stall_distance=20.0)
     cmds = feed(nav, (0.0, 0.0, 0.0), (40.0, 0.0), 0.0, 1.5)
     assert cmds[-1].status == "driving" and nav.memory.frontiers  # the side branches
-    # drive round in a 4 m circle: 25 m without getting closer to the goal
+    # drive round a 4 m circle twice: 50 m without getting closer to the goal, the second
+    # lap over places driven before (on the first, half the lap closes in on new ground)
     t = 1.5
-    for a in np.linspace(0.0, 2 * math.pi, 60):
+    for a in np.linspace(0.0, 4 * math.pi, 120):
         t += 0.05
         nav.step((4.0 * math.sin(a), 4.0 - 4.0 * math.cos(a), a), t, (40.0, 0.0))
     assert nav.memory.dead_ends and nav.frontier is not None
     assert nav.target is not None
+
+
+def drive_east(nav: Navigator, x0: float, x1: float, t: float, goal) -> float:
+    """Poses every 0.25 m east along y = 0 from x0 to x1, 0.05 s apart; returns the time."""
+    for x in np.arange(x0, x1 + 1e-9, 0.25):
+        t += 0.05
+        nav.step((x, 0.0, 0.0), t, goal)
+    return t
+
+
+def test_closing_in_on_new_ground_is_not_a_stall():
+    nav = navigator(stall_distance=20.0)
+    feed(nav, (0.0, 0.0, 0.0), (60.0, 0.0), 0.0, 1.5)
+    nav.best = 0.0  # as if the goal had once been nearer: no gain for the next 60 m
+    t = drive_east(nav, 0.0, 30.0, 1.5, (60.0, 0.0))
+    assert not nav.memory.dead_ends and nav.frontier is None  # still closing in: no stall
+    # looping over the same ground (back and forth on it) is
+    for _ in range(3):
+        for x in np.arange(30.0, 20.0, -0.25):
+            t += 0.05
+            nav.step((x, 0.0, math.pi), t, (60.0, 0.0))
+        t = drive_east(nav, 20.0, 30.0, t, (60.0, 0.0))
+    assert nav.memory.dead_ends
+
+
+def test_backtracking_follows_the_way_back_and_gives_up_a_frontier_out_of_reach():
+    # A scripted corridor: at the start the robot sees paths ahead, 45 degrees left (taken:
+    # nearest the goal) and right, then drives 30 m east (over the end of the one ahead), away
+    # from the goal in the north: progress stalls; the right branch is the frontier left.
+    nav = navigator(stall_distance=20.0, frontier_budget=0.5, frontier_slack=0.0)
+    goal = (0.0, 60.0)
+    feed(nav, (0.0, 0.0, 0.0), goal, 0.0, 1.5)
+    t = drive_east(nav, 0.0, 30.0, 1.5, goal)
+    assert nav.memory.dead_ends and nav.frontier is not None
+    assert nav.frontier.tolist() == pytest.approx([15 / math.sqrt(2), -15 / math.sqrt(2)])
+    # the target is not the frontier across the corridor's wall but a carrot back along it
+    x = nav.last_xy[0]
+    target, way = nav._target(np.array([x, 0.0, 0.0]), np.array(goal))
+    assert target[1] == pytest.approx(0.0) and target[0] == pytest.approx(x - 10.0, abs=0.5)
+    # the route critic reads 25 m of that way: back west, then out along the branch
+    assert way[-1][0] == pytest.approx(-way[-1][1]) and 0 < way[-1][0] < nav.frontier[0]
+    # driving on east instead, half the way's length (before progress stalls again): given up
+    budget = nav.frontier_left
+    drive_east(nav, x, x + budget + 1.0, t, goal)
+    assert nav.frontier is None and "out of reach" in nav.reason
+
+
+def test_a_path_the_guard_would_stop_on_is_not_chosen():
+    nav = navigator()
+    feed(nav, (0.0, 0.0, 0.0), (40.0, 0.0), 0.0, 1.5)
+    nav.obstacles = np.array([[2.0, 0.0]])  # the newest scan: a return 2 m straight ahead
+    clear = nav._guarded(TRAJS.astype(np.float64), np.full(3, 15.0))
+    assert clear[0] < 2.0 and clear[1:].tolist() == [15.0, 15.0]
+    nav.obstacles = np.array([[5.0, 0.0]])  # beyond guard_distance (3 m): the planner's call
+    assert nav._guarded(TRAJS.astype(np.float64), np.full(3, 15.0)).tolist() == [15.0] * 3
 
 
 def test_reset_starts_a_run_afresh_with_the_same_planner():

@@ -15,6 +15,10 @@ The critics, each in the robot frame ((K, T, 2) paths, origin excluded):
   length) or shorter than ``min_length`` (a generator that sees no way ahead);
 - ``progress``: distance [m] from the path's last waypoint to the target (the goal, or the
   route's carrot);
+- ``route``: mean distance [m] of the path's waypoints from the way ahead (``ctx.route``: the
+  coarse route from the robot's progress point on, past the carrot, or the way to a frontier
+  being backtracked to), each clipped at ``radius``: at a junction the branch the route
+  follows beats one that only ends near the carrot; no-op without a way;
 - ``visited``: share of the path's waypoints within ``radius`` of places visited before
   (the navigator's memory), times the weight [m]: new ground is preferred;
 - ``dead_end``: soft veto of a path whose last waypoint lies within ``radius`` of a remembered
@@ -35,8 +39,10 @@ import numpy as np
 
 from mtgnav.config import ConfigError
 
-CRITICS = ("clearance", "progress", "visited", "dead_end", "confidence", "traversability")
-CriticName = Literal["clearance", "progress", "visited", "dead_end", "confidence", "traversability"]
+CRITICS = ("clearance", "progress", "route", "visited", "dead_end", "confidence", "traversability")
+CriticName = Literal[
+    "clearance", "progress", "route", "visited", "dead_end", "confidence", "traversability"
+]
 
 
 @dataclass
@@ -49,6 +55,7 @@ class PathContext:
         target: (2,) [m] robot frame: the goal or the route's carrot; None: no target.
         confidence: (K,) generator confidence (higher = better) or None.
         offwalk: (K,) predicted share of each path off the walkway, or None.
+        route: (R, 2) [m] robot frame, the way ahead (route or backtracking way), or None.
         visited: (V, 2) [m] robot frame, places visited before (the memory's nodes).
         dead_ends: (D, 2) [m] robot frame, remembered dead ends.
     """
@@ -59,6 +66,7 @@ class PathContext:
     target: np.ndarray | None = None
     confidence: np.ndarray | None = None
     offwalk: np.ndarray | None = None
+    route: np.ndarray | None = None
     visited: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     dead_ends: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
@@ -66,7 +74,8 @@ class PathContext:
 @dataclass
 class CriticConfig:
     """One critic of ``NavigatorConfig.critics``: its name, weight and (per critic) a length
-    [m] (clearance: check length) and a radius [m] (visited, dead_end); None: the default."""
+    [m] (clearance: check length) and a radius [m] (route, visited, dead_end); None: the
+    default."""
 
     name: CriticName
     weight: float = 1.0
@@ -127,6 +136,36 @@ class Progress(Critic):
         if ctx.target is None:
             return np.zeros(len(ctx.trajectories))
         return np.hypot(*(ctx.trajectories[:, -1] - ctx.target).T)
+
+
+def polyline_distance(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Distance [m] (N,) from each point (N, 2) to a polyline (R, 2) (R >= 1)."""
+    if len(line) == 1:
+        return np.hypot(*(points - line[0]).T)
+    a, b = line[:-1], line[1:]  # (S, 2)
+    d = b - a
+    dd = np.maximum((d * d).sum(axis=1), 1e-12)
+    t = np.clip(((points[:, None] - a[None]) * d[None]).sum(axis=-1) / dd, 0.0, 1.0)
+    foot = a[None] + t[..., None] * d[None]  # (N, S, 2)
+    return np.hypot(*(points[:, None] - foot).transpose(2, 0, 1)).min(axis=1)
+
+
+class RouteFollow(Critic):
+    """Mean distance [m] of each path's waypoints from the way ahead (``ctx.route``), each
+    clipped at ``radius`` m; 0 without a way."""
+
+    name = "route"
+
+    def __init__(self, weight: float = 1.0, radius: float = 15.0):
+        super().__init__(weight)
+        self.radius = float(radius)
+
+    def score(self, ctx: PathContext) -> np.ndarray:
+        k, t = ctx.trajectories.shape[:2]
+        if ctx.route is None or len(ctx.route) == 0:
+            return np.zeros(k)
+        d = polyline_distance(ctx.trajectories.reshape(-1, 2), np.asarray(ctx.route))
+        return np.minimum(d, self.radius).reshape(k, t).mean(axis=1)
 
 
 class Visited(Critic):
@@ -192,7 +231,8 @@ class Traversability(Critic):
 
 
 _CLASSES: dict[str, type[Critic]] = {
-    c.name: c for c in (Clearance, Progress, Visited, DeadEnd, Confidence, Traversability)
+    c.name: c
+    for c in (Clearance, Progress, RouteFollow, Visited, DeadEnd, Confidence, Traversability)
 }
 
 

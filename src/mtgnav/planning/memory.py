@@ -6,10 +6,16 @@ its frontiers, all in the map (odometry) frame.
   when it was made, so that the ground just driven is not taken for a revisit.
 - **Dead ends**: where a recovery began (no clear path) or progress stalled.
 - **Frontiers**: the last waypoints of clear paths seen but not taken (the branches not
-  explored); one is forgotten once the robot comes within ``spacing`` of it or it lies within
-  ``dead_end_radius`` of a dead end. At a dead end the navigator drives to the best frontier
-  (``best_frontier``: nearest the goal, counting the way there at ``detour_weight``) instead
-  of retrying the branch it came from.
+  explored), each with the place it was seen from; one is forgotten once the robot comes
+  within ``spacing`` of it or it lies within ``dead_end_radius`` of a dead end. At a dead end
+  the navigator drives to the best frontier (``best_frontier``: nearest the goal, counting the
+  way there at ``detour_weight``) instead of retrying the branch it came from.
+- **The way there** (``way_to``): back along the place graph (the shortest chain of edges
+  driven) to the place the frontier was seen from, then out to it: ground the robot has driven
+  and a path it saw clear, so backtracking does not aim straight at a frontier behind a
+  building and fall into the trap it is leaving. The way's length (graph distance plus the
+  last leg) is what ``best_frontier`` counts; a frontier with no way (seen before the first
+  place) counts the straight line.
 """
 
 from __future__ import annotations
@@ -18,6 +24,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from mtgnav.config import ConfigError
 
@@ -60,7 +68,15 @@ class PlaceGraph:
         self.edges: list[tuple[int, int]] = []
         self.dead_ends: list[np.ndarray] = []
         self.frontiers: list[np.ndarray] = []
+        self.seen_from: list[int | None] = []  # per frontier: the place it was seen from
         self.current: int | None = None
+
+    def _keep_frontiers(self, keep) -> None:
+        """Keep the frontiers where ``keep`` (F,) is true (and their places)."""
+        pairs = [fs for fs, k in zip(zip(self.frontiers, self.seen_from, strict=True), keep,
+                                     strict=True) if k]  # fmt: skip
+        self.frontiers = [f for f, _ in pairs]
+        self.seen_from = [n for _, n in pairs]
 
     def visit(self, xy: np.ndarray, odometer: float) -> None:
         """The robot is at map-frame ``xy`` (2,) having driven ``odometer`` [m]: make a node
@@ -81,8 +97,7 @@ class PlaceGraph:
         self.current = near
         if self.frontiers:
             f = np.asarray(self.frontiers)
-            keep = np.hypot(*(f - xy).T) > self.cfg.spacing
-            self.frontiers = [p for p, k in zip(self.frontiers, keep, strict=True) if k]
+            self._keep_frontiers(np.hypot(*(f - xy).T) > self.cfg.spacing)
 
     def visited(self, odometer: float) -> np.ndarray:
         """(V, 2) map-frame nodes made more than ``recent`` metres of driving ago."""
@@ -96,7 +111,7 @@ class PlaceGraph:
         if not any(math.dist(xy, p) < 1.0 for p in self.dead_ends):
             self.dead_ends.append(xy)
         r = self.cfg.dead_end_radius
-        self.frontiers = [f for f in self.frontiers if math.dist(f, xy) >= r]
+        self._keep_frontiers([math.dist(f, xy) >= r for f in self.frontiers])
 
     def add_frontiers(self, ends: np.ndarray) -> None:
         """Remember map-frame path ends (F, 2) not taken, except near a node, a dead end or a
@@ -110,16 +125,69 @@ class PlaceGraph:
             if any(math.dist(p, f) < cfg.frontier_gap for f in self.frontiers):
                 continue
             self.frontiers.append(p.copy())
-        del self.frontiers[: max(0, len(self.frontiers) - cfg.max_frontiers)]
+            self.seen_from.append(self.current)
+        drop = max(0, len(self.frontiers) - cfg.max_frontiers)
+        del self.frontiers[:drop], self.seen_from[:drop]
+
+    def _graph_search(self) -> tuple[np.ndarray, np.ndarray]:
+        """(distance (N,) [m] along edges from the current place, predecessor (N,))."""
+        n = len(self.nodes)
+        if self.current is None or not self.edges:
+            dist = np.full(n, np.inf)
+            if self.current is not None:
+                dist[self.current] = 0.0
+            return dist, np.full(n, -9999)
+        e = np.asarray(self.edges)
+        pts = np.asarray(self.nodes)
+        w = np.hypot(*(pts[e[:, 0]] - pts[e[:, 1]]).T) + 1e-6
+        graph = coo_matrix((w, (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+        dist, pred = dijkstra(graph, directed=False, indices=self.current,
+                              return_predecessors=True)  # fmt: skip
+        return dist, pred
+
+    def way_lengths(self, xy: np.ndarray) -> np.ndarray:
+        """(F,) [m] length of the way from map-frame ``xy`` (2,) to each frontier: along the
+        place graph to the place it was seen from, then straight out (module docstring)."""
+        f = np.asarray(self.frontiers).reshape(-1, 2)
+        straight = np.hypot(*(f - xy).T)
+        if self.current is None:
+            return straight
+        dist, _ = self._graph_search()
+        pts = np.asarray(self.nodes)
+        here = math.dist(xy, pts[self.current])
+        out = straight.copy()
+        for i, n in enumerate(self.seen_from):
+            if n is not None and np.isfinite(dist[n]):
+                out[i] = here + dist[n] + math.dist(pts[n], f[i])
+        return out
 
     def best_frontier(self, xy: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
-        """The frontier (2,) minimising |f - goal| + detour_weight |f - xy|, or None."""
+        """The frontier (2,) minimising |f - goal| + detour_weight x (the way's length from
+        ``xy``), or None."""
         if not self.frontiers:
             return None
         f = np.asarray(self.frontiers)
-        cost = np.hypot(*(f - goal).T) + self.cfg.detour_weight * np.hypot(*(f - xy).T)
+        cost = np.hypot(*(f - goal).T) + self.cfg.detour_weight * self.way_lengths(xy)
         return f[int(np.argmin(cost))].copy()
+
+    def way_to(self, frontier: np.ndarray) -> np.ndarray:
+        """(M, 2) map-frame way from the current place to the kept frontier nearest
+        ``frontier`` (2,): the places along the graph to where it was seen from, then the
+        frontier (just the frontier when it has no way)."""
+        frontier = np.asarray(frontier, dtype=np.float64)
+        if not self.frontiers:
+            return frontier[None].copy()
+        i = int(np.argmin(np.hypot(*(np.asarray(self.frontiers) - frontier).T)))
+        n = self.seen_from[i]
+        dist, pred = self._graph_search()
+        if n is None or self.current is None or not np.isfinite(dist[n]):
+            return frontier[None].copy()
+        chain = [n]
+        while chain[-1] != self.current:
+            chain.append(int(pred[chain[-1]]))
+        pts = np.asarray(self.nodes)[chain[::-1]]
+        return np.vstack([pts, frontier[None]])
 
     def forget_frontier(self, xy: np.ndarray) -> None:
         """Drop the frontiers within ``spacing`` of map-frame ``xy`` (2,)."""
-        self.frontiers = [f for f in self.frontiers if math.dist(f, xy) > self.cfg.spacing]
+        self._keep_frontiers([math.dist(f, xy) > self.cfg.spacing for f in self.frontiers])

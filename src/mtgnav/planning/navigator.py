@@ -9,13 +9,23 @@ short reason. The rules, in the order ``step`` applies them:
 - **Reached**: the goal within ``goal_radius``: "reached".
 - **Memory** (``planning.memory``): a place node every few metres, dead ends, frontiers.
 - **Stalled progress**: no gain of ``stall_gain`` towards the goal over ``stall_distance``
-  metres driven or ``stall_time`` seconds: the place is a dead end, and the robot drives to the
-  best frontier (backtracking) instead of going on.
+  metres driven or ``stall_time`` seconds, unless the robot is closing in on new ground (the
+  goal nearer than ``stall_window`` metres of driving ago, at a place first reached within
+  them: a robot coming back from a detour is not stalled, one looping is): the place is a dead
+  end, and the robot drives to the best frontier (backtracking) instead of going on.
+- **Backtracking** (a frontier chosen on stalled progress or after a full recovery turn): the
+  target is a carrot ``backtrack_reach`` metres along the memory's way to the frontier (back
+  along the places driven to where it was seen from, then out to it: ``PlaceGraph.way_to``),
+  and the ``route`` critic holds the paths to that way. A frontier not reached within
+  ``frontier_budget`` times the way's length plus ``frontier_slack`` metres of driving is
+  forgotten and the robot aims at the goal again.
 - **Replanning cadence**: on every n-th scan, n = round(scan rate / ``replan_hz``), except
   while turning in place or yielding; at once (on the next scan) when the followed path is
   nearly used up (``end_margin``), a turn has finished, or the guard asks.
 - **Guard** (every scan, between replans): the followed path's next metres against the newest
-  scan's obstacle returns (a cheap flat-ground check, ``guard_obstacles``). Returns farther than
+  scan's obstacle returns (a cheap flat-ground check, ``guard_obstacles``); at a replan the
+  same check cuts every path's clear length, so a path the guard would stop on within
+  ``guard_distance`` is not chosen. Returns farther than
   ``moved`` from every return of the scan before are *moving* (a pedestrian crossing or
   stepping in). The robot *yields* to moving obstacles: it slows to ``yield_speed`` when one is
   within a metre of the path ahead, stops when one is on it (within twice the guard distance),
@@ -23,10 +33,13 @@ short reason. The rules, in the order ``step`` applies them:
   obstacle on the next ``guard_distance`` metres is replanned round at once (braking meanwhile
   when it lies within braking distance plus ``stop_margin``).
 - **Choosing** (``planning.critics``, ``NavigatorConfig.critics`` in order, summed by
-  ``planner.judge_paths``): the target is the frontier being driven to, else the route's carrot
+  ``planner.judge_paths``): the target is the backtracking carrot, else the route's carrot
   (``route.carrot(position, route_reach)``), else the goal (also once the goal is within
-  ``route_reach``). The route is never trusted over the lidar: clearance and dead-end critics
-  veto whatever the route says.
+  ``route_reach``). The ``route`` critic scores each path by how far it strays from the way
+  ahead (the backtracking way, else ``route.ahead(route_reach + route_beyond)``: the route
+  from the robot's progress point on, beyond the carrot too), so that at a junction the branch
+  the route takes wins over one that merely ends near the carrot. The route is never trusted
+  over the lidar: clearance and dead-end critics veto whatever the route says.
 - **Goal behind** (the target's bearing beyond the planner's ``behind_deg``): stop, turn in
   place to face it ("turning"), replan; then *committed* for ``commit_distance`` metres: no goal
   behind (the route round a building is not undone by turning back at once).
@@ -60,6 +73,7 @@ from mtgnav.planning.critics import CriticConfig, PathContext
 from mtgnav.planning.history import HistoryError
 from mtgnav.planning.memory import MemoryConfig, PlaceGraph
 from mtgnav.planning.planner import Plan, Planner, judge_paths
+from mtgnav.planning.route import Route as PolylineRoute
 from mtgnav.planning.safety import SafetyConfig, path_clearance
 from mtgnav.sensors.scan import Scan
 from mtgnav.spec import SensorSpec
@@ -69,18 +83,23 @@ STATUSES = ("driving", "turning", "waiting", "yielding", "recovering", "reached"
 
 
 class Route(Protocol):
-    """A coarse route: the map-frame point (2,) to steer at from ``position`` (2,), or None."""
+    """A coarse route: the map-frame point (2,) to steer at from ``position`` (2,), or None;
+    ``ahead(length)``: the route's (M, 2) map-frame points from the progress point on."""
 
     def carrot(self, position: np.ndarray, reach: float) -> np.ndarray | None: ...
 
+    def ahead(self, length: float) -> np.ndarray: ...
+
 
 def default_critics() -> list[CriticConfig]:
-    """The navigator's critics: clearance on the next 8 m, progress, visited places, dead
-    ends, confidence (off) and predicted traversability."""
+    """The navigator's critics: clearance on the next 8 m, progress, the route (or the
+    backtracking way), visited places, dead ends, confidence (off) and predicted
+    traversability."""
     return [
         CriticConfig("clearance", length=8.0, min_length=1.0),
         CriticConfig("dead_end", radius=6.0),
         CriticConfig("progress", weight=1.0),
+        CriticConfig("route", weight=1.0, radius=15.0),
         CriticConfig("visited", weight=6.0, radius=2.5),
         CriticConfig("confidence", weight=0.0),
         CriticConfig("traversability", weight=5.0),
@@ -106,7 +125,12 @@ class NavigatorConfig:
     face_tolerance_deg: float = 3.0  # a turn in place ends this close to its heading
     stall_gain: float = 2.0  # progress counts when the goal comes this much closer ...
     stall_distance: float = 40.0  # ... within this much driving ...
-    stall_time: float = 60.0  # ... or this many seconds
+    stall_time: float = 60.0  # ... or this many seconds ...
+    stall_window: float = 10.0  # ... and none over the last this many metres driven
+    backtrack_reach: float = 10.0  # [m] the carrot along the way to a frontier
+    frontier_budget: float = 2.0  # a frontier is given up after budget x its way ...
+    frontier_slack: float = 20.0  # ... + this many metres of driving
+    route_beyond: float = 15.0  # [m] the route critic reads the route this far past the carrot
     frontier_radius: float = 3.0  # a frontier driven to is reached this close
     yield_speed: float = 0.5  # [m/s] when a moving obstacle is on the path ahead
     yield_wait: float = 4.0  # [s] of yielding before going round (0: never yield)
@@ -118,12 +142,14 @@ class NavigatorConfig:
         positive = ("replan_hz", "goal_radius", "recovery_turn_deg", "max_recovery_deg")
         positive += ("face_tolerance_deg", "brake_decel", "stall_gain", "stall_distance")
         positive += ("stall_time", "frontier_radius", "moved", "route_reach", "yield_range")
+        positive += ("backtrack_reach", "frontier_budget")
         for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"NavigatorConfig.{name} must be > 0, got {value!r}")
         nonneg = ("end_margin", "guard_distance", "stop_margin", "commit_distance")
-        nonneg += ("escape_distance", "yield_speed", "yield_wait")
+        nonneg += ("escape_distance", "yield_speed", "yield_wait", "stall_window")
+        nonneg += ("frontier_slack", "route_beyond")
         for name in nonneg:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -197,6 +223,14 @@ def cut_path(path: np.ndarray, length: float) -> np.ndarray:
     return np.vstack([keep, end[None]]) if len(keep) else np.vstack([path[:1], end[None]])
 
 
+def way_route(points: np.ndarray) -> PolylineRoute:
+    """The way (M, 2) [m] to a frontier as a route of its own (a single point: a 1 mm one)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if np.hypot(*np.diff(pts, axis=0).T).sum() < 1e-6:
+        pts = np.vstack([pts[:1], pts[-1:] + 1e-3])
+    return PolylineRoute(pts, where="backtracking way")
+
+
 def _wrap(angle: float) -> float:
     return math.atan2(math.sin(angle), math.cos(angle))
 
@@ -238,6 +272,9 @@ class Navigator:
         self.side, self.recovery_yaw = 1.0, 0.0
         self.commit_left = 0.0
         self.frontier: np.ndarray | None = None  # map-frame frontier being driven to
+        self.way: PolylineRoute | None = None  # the way to it
+        self.frontier_left = 0.0  # [m] of driving before the frontier is given up
+        self.trail: list[tuple[float, float]] = []  # (odometer, goal distance), stall window
         self.tried_frontier = False  # this recovery has turned to a frontier already
         self.replan_now = True
         self.hold = False
@@ -314,38 +351,78 @@ class Navigator:
         """Odometer, memory, commitment, frontier reached and stalled progress."""
         cfg = self.config
         xy = pose[:2]
+        moved = 0.0
         if self.last_xy is not None:
             moved = math.dist(xy, self.last_xy)
             self.odometer += moved
             self.commit_left = max(self.commit_left - moved, 0.0)
         self.last_xy = xy.copy()
         self.memory.visit(xy, self.odometer)
-        if self.frontier is not None and math.dist(xy, self.frontier) <= cfg.frontier_radius:
-            self.memory.forget_frontier(self.frontier)
-            self.frontier = None
+        if self.frontier is not None:
+            self.frontier_left -= moved
+            if math.dist(xy, self.frontier) <= cfg.frontier_radius:
+                self._drop_frontier("reached the branch it backtracked to")
+            elif self.frontier_left <= 0:
+                self._drop_frontier("the branch it backtracked to is out of reach: the goal")
         d = math.dist(xy, goal)
+        self.trail.append((self.odometer, d))
+        while len(self.trail) > 2 and self.trail[1][0] < self.odometer - cfg.stall_window:
+            self.trail.pop(0)
+        # closing in again on new ground (not a loop over places driven before)
+        fresh = self.memory.made_at[self.memory.current] > self.odometer - cfg.stall_window
+        approaching = fresh and d < self.trail[0][1] - cfg.stall_gain / 2
         if self.best_t is None or d < self.best - cfg.stall_gain:
             self.best, self.best_odo, self.best_t = d, self.odometer, stamp
-        elif (
+        elif not approaching and (
             self.odometer - self.best_odo > cfg.stall_distance
             or stamp - self.best_t > cfg.stall_time
         ):
             self.memory.add_dead_end(xy)
-            self.frontier = self.memory.best_frontier(xy, goal)
             self.best, self.best_odo, self.best_t = d, self.odometer, stamp
             if self.frontier is not None:
+                self.memory.forget_frontier(self.frontier)
+            if self._set_frontier(self.memory.best_frontier(xy, goal)):
                 self.reason = "no progress: backtracking to the best unexplored branch"
                 self.replan_now = True
+            else:
+                self.reason = "no progress and no unexplored branch left: on to the goal"
 
-    def _target(self, pose: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Map-frame point the progress critic aims at: frontier, route carrot, or goal."""
+    def _set_frontier(self, frontier: np.ndarray | None) -> bool:
+        """Drive to ``frontier`` (map frame) along the memory's way to it; False for None."""
+        self.frontier, self.way = frontier, None
+        if frontier is None:
+            return False
+        way = self.memory.way_to(frontier)
+        if self.last_xy is not None:
+            way = np.vstack([self.last_xy[None], way])
+        self.way = way_route(way)
+        self.frontier_left = (
+            self.config.frontier_budget * self.way.length + self.config.frontier_slack
+        )
+        return True
+
+    def _drop_frontier(self, reason: str) -> None:
+        self.memory.forget_frontier(self.frontier)
+        self.frontier, self.way = None, None
+        self.reason = reason
+        self.replan_now = True
+
+    def _target(self, pose: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """(map-frame point the progress critic aims at: backtracking carrot, route carrot or
+        goal; the (M, 2) map-frame way ahead for the route critic, or None)."""
+        cfg = self.config
         if self.frontier is not None:
-            return self.frontier
-        if self.route is not None and math.dist(pose[:2], goal) > self.config.route_reach:
-            carrot = self.route.carrot(pose[:2].copy(), self.config.route_reach)
+            if self.way is not None:
+                carrot = self.way.carrot(pose[:2].copy(), cfg.backtrack_reach)
+                if carrot is not None:
+                    return carrot, self.way.ahead(cfg.backtrack_reach + cfg.route_beyond)
+            return self.frontier, None
+        if self.route is not None and math.dist(pose[:2], goal) > cfg.route_reach:
+            carrot = self.route.carrot(pose[:2].copy(), cfg.route_reach)
             if carrot is not None:
-                return np.asarray(carrot, dtype=np.float64).reshape(2)
-        return goal
+                ahead = self.route.ahead(cfg.route_reach + cfg.route_beyond)
+                return np.asarray(carrot, dtype=np.float64).reshape(2), np.asarray(ahead)
+        return goal, None
 
     def _remaining(self, pose: np.ndarray) -> float:
         """Arc length [m] of the followed path left beyond the point nearest the robot."""
@@ -361,9 +438,10 @@ class Navigator:
         """Plan from the newest scan and set the mode by the module's rules."""
         cfg = self.config
         committed = self.commit_left > 0 or self.turned > 0
-        target = self._target(pose, goal)
+        target, way = self._target(pose, goal)
         self.target = target.copy()
         target_r = to_robot_frame(target, pose)
+        way_r = None if way is None else to_robot_frame(way.reshape(-1, 2), pose)
         began = time.perf_counter()
         try:
             plan = self.planner.plan(goal=target_r)
@@ -375,13 +453,16 @@ class Navigator:
         rule = self.planner.config
         if committed:
             rule = replace(rule, behind_deg=180.0)
+        raw = plan.raw_trajectories.astype(np.float64)
+        clear = self._guarded(raw, plan.clear_length)
         ctx = PathContext(
-            trajectories=plan.raw_trajectories.astype(np.float64),
-            clear_length=plan.clear_length,
+            trajectories=raw,
+            clear_length=clear,
             path_length=plan.path_length,
             target=target_r,
             confidence=plan.confidence,
             offwalk=getattr(plan, "offwalk", None),
+            route=way_r,
             visited=to_robot_frame(self.memory.visited(self.odometer), pose).reshape(-1, 2),
             dead_ends=to_robot_frame(np.asarray(self.memory.dead_ends).reshape(-1, 2), pose),
         )
@@ -389,12 +470,10 @@ class Navigator:
         self.last = (plan, chosen, hard, committed, status)
         if status == "goal_reached":  # the target (a frontier) reached: aim further
             if self.frontier is not None:
-                self.memory.forget_frontier(self.frontier)
-                self.frontier = None
+                self._drop_frontier("reached the branch it backtracked to")
             self.mode, self.replan_now = "wait", True
-            self.reason = "reached the branch it backtracked to"
         elif status == "ok":
-            self._follow(plan, chosen, cost, pose)
+            self._follow(plan, chosen, cost, pose, float(clear[chosen]))
         elif status == "goal_behind":
             self.target_yaw = pose[2] + math.atan2(target_r[1], target_r[0])
             self.mode, self.turn_kind = "turn", "turning"
@@ -407,10 +486,24 @@ class Navigator:
             self.reason = f"planner status {status}"
         return plan
 
-    def _follow(self, plan: Plan, chosen: int, cost: np.ndarray, pose: np.ndarray) -> None:
+    def _guarded(self, trajs: np.ndarray, clear: np.ndarray) -> np.ndarray:
+        """The plan's clear lengths (K,) [m], cut where the guard's check of the newest scan
+        finds an obstacle within ``guard_distance`` on a path (``trajs`` (K, T, 2)): a path the
+        guard would stop on at once is not taken (else the robot stands on a path it is told
+        to drive, replanning the same one)."""
+        cfg = self.config
+        if cfg.guard_distance <= 0 or len(self.obstacles) == 0:
+            return clear
+        radius = self.planner.task.robot_radius
+        g, _, _ = path_clearance(trajs, self.obstacles, radius, self.planner.config.safety.step)
+        return np.where(g < cfg.guard_distance, np.minimum(clear, g), clear)
+
+    def _follow(
+        self, plan: Plan, chosen: int, cost: np.ndarray, pose: np.ndarray, clear: float
+    ) -> None:
         cfg = self.config
         path = np.vstack([np.zeros((1, 2)), plan.trajectories[chosen]])
-        path = cut_path(path, float(plan.clear_length[chosen]))  # up to its first obstacle
+        path = cut_path(path, clear)  # up to its first obstacle
         self.path = to_map_frame(path, pose)
         self.path_s = arc_length(self.path)
         self.path_index = 0
@@ -448,7 +541,8 @@ class Navigator:
                 self.stuck = True
                 self.reason = f"no clear path after turning {self.turned:.0f} deg"
                 return
-            self.tried_frontier, self.frontier, self.turned = True, frontier, 0.0
+            self.tried_frontier, self.turned = True, 0.0
+            self._set_frontier(frontier)
             rel = to_robot_frame(frontier, pose)
             self.target_yaw = pose[2] + math.atan2(rel[1], rel[0])
             self.mode, self.turn_kind = "turn", "recovering"

@@ -20,7 +20,8 @@ point is farther than ``reach`` (the robot has left the route, e.g. round an obs
 projection is searched over the whole rest of the route, so that the robot rejoins it further
 on. The carrot is where the route, walked on from the progress point, first leaves the disc of
 radius ``reach`` around the robot (the route's end when it ends inside); None when the progress
-point itself lies beyond ``reach``.
+point itself lies beyond ``reach``. ``ahead(length)`` is the route from the progress point on
+(past the carrot too), which the navigator's route critic holds the paths to.
 """
 
 from __future__ import annotations
@@ -249,6 +250,13 @@ class Route:
                 return here + min(max(u, 0.0), 1.0) * d
             here = nxt
         return self.points[-1].copy()
+
+    def ahead(self, length: float) -> np.ndarray:
+        """(M, 2) map-frame points of the route from the progress point on, ``length`` [m] of
+        it (the vertices between and the end interpolated; what the route critic reads)."""
+        lo, hi = self.progress, min(self.progress + max(length, 0.0), self.length)
+        inner = self.points[(self.s > lo) & (self.s < hi)]
+        return np.vstack([self.point_at(lo)[None], inner, self.point_at(hi)[None]])
 
     # --- files ---------------------------------------------------------------------------
 
