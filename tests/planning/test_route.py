@@ -50,6 +50,14 @@ def test_the_carrot_is_where_the_route_leaves_the_reach_disc():
     assert c[0] == 10.0 and math.dist(c, (9.0, 1.0)) == pytest.approx(3.0)
 
 
+def test_the_way_ahead_runs_from_the_progress_point_round_corners_for_its_length():
+    r = route_square()
+    r.carrot(np.array([8.0, 0.5]), 3.0)  # progress at x = 8 on the first side
+    ahead = r.ahead(5.0)
+    np.testing.assert_allclose(ahead, [[8.0, 0.0], [10.0, 0.0], [10.0, 3.0]])
+    assert r.ahead(1000.0)[-1].tolist() == r.points[-1].tolist()  # no further than its end
+
+
 def test_the_carrot_is_the_end_when_the_route_ends_within_reach():
     r = route_square()
     r.carrot(np.array([9.0, 9.0]), 3.0)
