@@ -746,7 +746,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("--data", type=Path, help="dataset folder: navigate its test worlds")
     q.add_argument("--worlds", type=int, help="or: this many fresh procedural campuses (default 8)")
-    q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 16)")
+    q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 50)")
     q.add_argument(
         "--quick",
         action="store_true",
@@ -763,15 +763,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--route",
         choices=["degraded", "none"],
         default=None,
-        help="'degraded': every planner also with the degraded walkway route (default; "
-        "--quick: none)",
+        help="'degraded': every planner also with the degraded walkway route (default none: "
+        "the default rows carry their own, mtg+route)",
     )
     q.add_argument(
         "--gnss",
         action=argparse.BooleanOptionalAction,
         default=None,
         help="a row of the first planner (with the route) on GNSS fused with odometry "
-        "(default on; --quick: off)",
+        "(default off)",
     )
     q.add_argument("--out", required=True, type=Path, help="output folder")
     q.add_argument(

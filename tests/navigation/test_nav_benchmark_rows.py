@@ -13,10 +13,11 @@ from mtgnav.navigation.metrics import summarize
 from mtgnav.navigation.world import NavigationError
 
 
-def test_the_default_rows_are_every_planner_without_and_with_the_route_and_mtg_on_gnss():
+def test_the_default_rows_and_every_planner_without_and_with_the_route_and_mtg_on_gnss():
+    assert DEFAULT_PLANNERS == ["mtg", "mtg+route", "oracle", "geometric", "library"]
+    assert benchmark_rows(DEFAULT_PLANNERS, route=False, gnss=False) == DEFAULT_PLANNERS
     rows = benchmark_rows(DEFAULT_PLANNERS, route=True, gnss=True)
-    assert DEFAULT_PLANNERS == ["mtg", "mtg1", "geometric", "library", "oracle"]
-    assert rows == [*DEFAULT_PLANNERS, *(f"{p}+route" for p in DEFAULT_PLANNERS),
+    assert rows == [*DEFAULT_PLANNERS, "oracle+route", "geometric+route", "library+route",
                     "mtg+route+gnss"]  # fmt: skip
     assert benchmark_rows(["geometric"], route=False, gnss=True) == ["geometric", "geometric+gnss"]
     assert benchmark_rows(["mtg", "mtg+route"], route=True, gnss=False) == ["mtg", "mtg+route"]

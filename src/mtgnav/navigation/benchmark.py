@@ -55,7 +55,9 @@ from mtgnav.world.procedural import CampusConfig
 
 log = logging.getLogger(__name__)
 
-DEFAULT_PLANNERS = ["mtg", "mtg1", "geometric", "library", "oracle"]
+# the default rows (50 pairs in about 26 min on 2 cores: docs/navigation.md); every planner
+# with the route and a GNSS row: --route degraded --gnss
+DEFAULT_PLANNERS = ["mtg", "mtg+route", "oracle", "geometric", "library"]
 OTHER_PLANNERS = ["dlow", "cvae", "straight", "random"]  # selectable with --planner
 QUICK_PLANNERS = ["geometric", "library", "straight", "oracle"]
 ROW_OPTIONS = ("route", "gnss")  # a row "mtg+route+gnss": MTG with the degraded route and GNSS
@@ -121,7 +123,7 @@ class BenchmarkConfig:
     nav: NavConfig = field(default_factory=NavConfig)
     degrade: DegradeConfig = field(default_factory=DegradeConfig)  # the rows with a route
     gnss: GnssConfig = field(default_factory=GnssConfig)  # the rows on GNSS
-    pairs: int = 16  # in all, spread evenly over the worlds (20 min budget: docs/routes.md)
+    pairs: int = 50  # in all, spread evenly over the worlds (budget: docs/navigation.md)
     distance: tuple[float, float] = (50.0, 300.0)  # straight-line start-goal distance
     seed: int = 1
 

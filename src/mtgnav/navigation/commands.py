@@ -56,7 +56,7 @@ from mtgnav.planning.route import GeoOrigin, Route
 
 log = logging.getLogger(__name__)
 
-DEFAULT_WORLDS = 8  # fresh campuses of the default benchmark (20 min budget: docs/routes.md)
+DEFAULT_WORLDS = 10  # fresh campuses of the default benchmark (budget: docs/navigation.md)
 
 
 def _config(cls, path: str | os.PathLike | None, sets: list[str] | None, base=None):
@@ -302,9 +302,9 @@ def benchmark_command(
     """The benchmark of ``navigation.benchmark`` with the CLI's choices; see the module doc.
 
     Without ``data`` or ``worlds``: ``DEFAULT_WORLDS`` fresh campuses. ``route``: "degraded"
-    (every planner also with the degraded route; the default) or "none" (the default of
-    ``quick``); ``gnss``: a row of the first planner (with the route) on GNSS (default: on,
-    off with ``quick``). Planners may carry the options themselves ("mtg+route+gnss").
+    (every planner also with the degraded route) or "none" (the default: the default rows
+    carry their own, "mtg+route"); ``gnss``: a row of the first planner (with the route) on
+    GNSS (default off). Planners may carry the options themselves ("mtg+route+gnss").
     Earlier outputs in ``out`` are refused unless ``overwrite`` (which removes them first); a
     failed write (a full disk) leaves none of them. ``quick`` with a learned planner drives
     with that planner's lidar (the quick 1-degree lidar fits no shipped model).
@@ -316,8 +316,8 @@ def benchmark_command(
     planners = planners or (QUICK_PLANNERS if quick else DEFAULT_PLANNERS)
     for name in planners:
         parse_row(name)
-    with_route = (route or ("none" if quick else "degraded")) == "degraded"
-    rows = benchmark_rows(planners, with_route, (not quick) if gnss is None else gnss)
+    with_route = (route or "none") == "degraded"
+    rows = benchmark_rows(planners, with_route, bool(gnss))
     who = gif_planner or ("mtg" if "mtg" in rows else rows[0])
     if gifs and who not in rows:
         raise NavigationError(f"--gif-planner {who!r} is not among the rows {rows}")
