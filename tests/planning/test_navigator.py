@@ -203,6 +203,34 @@ def test_backtracking_follows_the_way_back_and_gives_up_a_frontier_out_of_reach(
     assert nav.frontier is None and "out of reach" in nav.reason
 
 
+def test_no_cadence_replan_while_the_follower_spins_the_robot_to_its_path():
+    nav = navigator()
+    first = [c for c in feed(nav, (0.0, 0.0, 0.0), (40.0, 0.0), 0.0, 1.5) if c.plan]
+    assert len(first) == 1 and first[0].status == "driving"
+    plans = []
+    for k in range(45, 150):  # 3.5 s of turning on the spot (odometry: 0 m/s, 0.8 rad/s)
+        t = k / 30
+        if k % 3 == 0:
+            nav.add_odometry(0.0, 0.8, t)
+        if k % 10 == 0:
+            nav.add_scan(empty_scan(), t)
+            plans.append(nav.step((0.0, 0.0, 0.0), t, (40.0, 0.0)).plan)
+    assert all(p is None for p in plans)  # the path kept till the spin ends
+    nav.add_odometry(0.5, 0.0, 5.0)
+    nav.add_scan(empty_scan(), 5.0)
+    assert nav.step((0.0, 0.0, 0.0), 5.0, (40.0, 0.0)).plan is not None  # then replanned
+
+
+def test_standing_still_is_a_stall_though_the_goal_came_closer_before():
+    nav = navigator(stall_time=10.0)
+    feed(nav, (0.0, 0.0, 0.0), (60.0, 0.0), 0.0, 1.5)
+    drive_east(nav, 0.0, 12.0, 1.5, (60.0, 0.0))
+    nav.best = 0.0  # as if the goal had once been nearer
+    for t in np.arange(3.0, 20.0, 0.5):  # closing in over the last 10 m, then standing 17 s
+        nav.step((12.0, 0.0, 0.0), t, (60.0, 0.0))
+    assert nav.memory.dead_ends
+
+
 def test_a_path_the_guard_would_stop_on_is_not_chosen():
     nav = navigator()
     feed(nav, (0.0, 0.0, 0.0), (40.0, 0.0), 0.0, 1.5)

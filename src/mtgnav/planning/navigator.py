@@ -10,9 +10,10 @@ short reason. The rules, in the order ``step`` applies them:
 - **Memory** (``planning.memory``): a place node every few metres, dead ends, frontiers.
 - **Stalled progress**: no gain of ``stall_gain`` towards the goal over ``stall_distance``
   metres driven or ``stall_time`` seconds, unless the robot is closing in on new ground (the
-  goal nearer than ``stall_window`` metres of driving ago, at a place first reached within
-  them: a robot coming back from a detour is not stalled, one looping is): the place is a dead
-  end, and the robot drives to the best frontier (backtracking) instead of going on.
+  goal nearer than ``stall_window`` metres of driving ago, driven within ``stall_time`` / 2 s,
+  at a place first reached within them: a robot coming back from a detour is not stalled, one
+  looping or standing is): the place is a dead end, and the robot drives to the best
+  frontier (backtracking) instead of going on.
 - **Backtracking** (a frontier chosen on stalled progress or after a full recovery turn): the
   target is a carrot ``backtrack_reach`` metres along the memory's way to the frontier (back
   along the places driven to where it was seen from, then out to it: ``PlaceGraph.way_to``),
@@ -20,8 +21,11 @@ short reason. The rules, in the order ``step`` applies them:
   ``frontier_budget`` times the way's length plus ``frontier_slack`` metres of driving is
   forgotten and the robot aims at the goal again.
 - **Replanning cadence**: on every n-th scan, n = round(scan rate / ``replan_hz``), except
-  while turning in place or yielding; at once (on the next scan) when the followed path is
-  nearly used up (``end_margin``), a turn has finished, or the guard asks.
+  while turning in place or yielding, and while the follower turns the robot on the spot to
+  its path (odometry under ``spin_speed`` m/s forward, over ``spin_rate`` rad/s round: a
+  replan then, with the paths turning with the robot, chose the other of two branches on
+  every plan and the robot spun between them for 100 s); at once (on the next scan) when the
+  followed path is nearly used up (``end_margin``), a turn has finished, or the guard asks.
 - **Guard** (every scan, between replans): the followed path's next metres against the newest
   scan's obstacle returns (a cheap flat-ground check, ``guard_obstacles``); at a replan the
   same check cuts every path's clear length, so a path the guard would stop on within
@@ -131,6 +135,8 @@ class NavigatorConfig:
     frontier_budget: float = 2.0  # a frontier is given up after budget x its way ...
     frontier_slack: float = 20.0  # ... + this many metres of driving
     route_beyond: float = 15.0  # [m] the route critic reads the route this far past the carrot
+    spin_speed: float = 0.1  # [m/s] turning on the spot: slower than this forward ...
+    spin_rate: float = 0.2  # [rad/s] ... and faster than this round: no cadence replan
     frontier_radius: float = 3.0  # a frontier driven to is reached this close
     yield_speed: float = 0.5  # [m/s] when a moving obstacle is on the path ahead
     yield_wait: float = 4.0  # [s] of yielding before going round (0: never yield)
@@ -149,7 +155,7 @@ class NavigatorConfig:
                 raise ConfigError(f"NavigatorConfig.{name} must be > 0, got {value!r}")
         nonneg = ("end_margin", "guard_distance", "stop_margin", "commit_distance")
         nonneg += ("escape_distance", "yield_speed", "yield_wait", "stall_window")
-        nonneg += ("frontier_slack", "route_beyond")
+        nonneg += ("frontier_slack", "route_beyond", "spin_speed", "spin_rate")
         for name in nonneg:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -274,7 +280,7 @@ class Navigator:
         self.frontier: np.ndarray | None = None  # map-frame frontier being driven to
         self.way: PolylineRoute | None = None  # the way to it
         self.frontier_left = 0.0  # [m] of driving before the frontier is given up
-        self.trail: list[tuple[float, float]] = []  # (odometer, goal distance), stall window
+        self.trail: list[tuple[float, float, float]] = []  # (odometer, goal distance, stamp)
         self.tried_frontier = False  # this recovery has turned to a frontier already
         self.replan_now = True
         self.hold = False
@@ -329,6 +335,7 @@ class Navigator:
             self._sense(pose, self.planner.history.newest_scan)
             self._guard(pose, stamp)
             due = self.since_plan >= self.every and self.mode != "turn" and not self._yielding()
+            due = due and not (abs(self.v) < cfg.spin_speed and abs(self.w) > cfg.spin_rate)
             if self.replan_now or due:
                 plan = self._plan(pose, goal)
                 if plan is not None:
@@ -365,12 +372,13 @@ class Navigator:
             elif self.frontier_left <= 0:
                 self._drop_frontier("the branch it backtracked to is out of reach: the goal")
         d = math.dist(xy, goal)
-        self.trail.append((self.odometer, d))
+        self.trail.append((self.odometer, d, stamp))
         while len(self.trail) > 2 and self.trail[1][0] < self.odometer - cfg.stall_window:
             self.trail.pop(0)
         # closing in again on new ground (not a loop over places driven before)
         fresh = self.memory.made_at[self.memory.current] > self.odometer - cfg.stall_window
-        approaching = fresh and d < self.trail[0][1] - cfg.stall_gain / 2
+        recent = stamp - self.trail[0][2] < cfg.stall_time / 2  # the window driven, not stood
+        approaching = fresh and recent and d < self.trail[0][1] - cfg.stall_gain / 2
         if self.best_t is None or d < self.best - cfg.stall_gain:
             self.best, self.best_odo, self.best_t = d, self.odometer, stamp
         elif not approaching and (
