@@ -109,6 +109,26 @@ def test_no_clear_path_turns_in_steps_then_gives_up_as_stuck():
     assert len(nav.memory.dead_ends) == 1
 
 
+def test_a_recovery_where_the_last_one_ended_goes_on_with_its_turns():
+    blocked, clear = np.zeros_like(TRAJS), TRAJS
+    gen = Fixed(blocked)
+    nav = Navigator(Planner(gen, sensor=SENSOR), NavigatorConfig(recovery_turn_deg=45.0))
+    cmds = feed(nav, (0.0, 0.0, 0.0), (0.0, 30.0), 0.0, 2.0)
+    assert cmds[-1].status == "recovering" and nav.turned == 45.0
+    gen.trajs = clear  # turned 45 degrees: a clear path
+    cmds = feed(nav, (0.0, 0.0, cmds[-1].heading), (0.0, 30.0), 2.0, 4.0)
+    assert cmds[-1].status == "driving" and nav.turned == 0.0
+    gen.trajs = blocked  # drawn back 0.5 m on: blocked again
+    cmds = feed(nav, (0.5, 0.0, 0.0), (0.0, 30.0), 4.0, 6.0)
+    assert cmds[-1].status == "recovering" and nav.turned == 90.0  # the second step, not the first
+    # far from there a recovery starts afresh
+    gen.trajs = clear
+    feed(nav, (0.5, 0.0, cmds[-1].heading), (0.0, 30.0), 6.0, 8.0)
+    gen.trajs = blocked
+    assert feed(nav, (10.0, 0.0, 0.0), (0.0, 30.0), 8.0, 10.0)[-1].status == "recovering"
+    assert nav.turned == 45.0
+
+
 class Carrot:
     """A route whose carrot is a fixed map-frame point, and the way ahead its straight line
     from where it was last asked."""

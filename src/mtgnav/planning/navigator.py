@@ -53,7 +53,10 @@ short reason. The rules, in the order ``step`` applies them:
   towards the target's side, the same way on), replanning after each, committed while it
   recovers and for ``escape_distance`` metres of its first clear path. After
   ``max_recovery_deg`` of such turns it turns to face the best frontier and drives there (once
-  per recovery); with none left: "stuck".
+  per recovery); with none left: "stuck". A recovery that begins within ``resume_radius`` of
+  where the last one found its clear path goes on with that one's turns instead of starting
+  again at the first step (a robot that turned 45 degrees to a clear path, was drawn back
+  onto the blocked heading and recovered again crept 0.2 m every 24 s for 150 s).
 - **Too short a history** (the first second): "waiting".
 - **Stale input** (the planner's history says "stale" at ``stamp``: no sweep for
   ``max_scan_age``, or no odometry for ``odometry_gap``, as in a lidar outage or a stalled
@@ -137,6 +140,7 @@ class NavigatorConfig:
     route_beyond: float = 15.0  # [m] the route critic reads the route this far past the carrot
     spin_speed: float = 0.1  # [m/s] turning on the spot: slower than this forward ...
     spin_rate: float = 0.2  # [rad/s] ... and faster than this round: no cadence replan
+    resume_radius: float = 2.0  # [m] a recovery this close to the last one's end goes on with it
     frontier_radius: float = 3.0  # a frontier driven to is reached this close
     yield_speed: float = 0.5  # [m/s] when a moving obstacle is on the path ahead
     yield_wait: float = 4.0  # [s] of yielding before going round (0: never yield)
@@ -155,7 +159,7 @@ class NavigatorConfig:
                 raise ConfigError(f"NavigatorConfig.{name} must be > 0, got {value!r}")
         nonneg = ("end_margin", "guard_distance", "stop_margin", "commit_distance")
         nonneg += ("escape_distance", "yield_speed", "yield_wait", "stall_window")
-        nonneg += ("frontier_slack", "route_beyond", "spin_speed", "spin_rate")
+        nonneg += ("frontier_slack", "route_beyond", "spin_speed", "spin_rate", "resume_radius")
         for name in nonneg:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -276,6 +280,7 @@ class Navigator:
         self.turn_kind = "turning"
         self.turned = 0.0  # recovery turning since the last clear plan [deg]
         self.side, self.recovery_yaw = 1.0, 0.0
+        self.resume: tuple[np.ndarray, float] | None = None  # (where, degrees) of the last recovery
         self.commit_left = 0.0
         self.frontier: np.ndarray | None = None  # map-frame frontier being driven to
         self.way: PolylineRoute | None = None  # the way to it
@@ -526,6 +531,7 @@ class Navigator:
         if self.frontier is not None:
             self.reason += ", backtracking to a frontier"
         if self.turned > 0:  # the first clear plan of a recovery: escape, committed
+            self.resume = (pose[:2].copy(), self.turned)
             self.commit_left = max(self.commit_left, cfg.escape_distance)
             self.turned = 0.0
         self.tried_frontier = False
@@ -560,7 +566,10 @@ class Navigator:
                 f"{math.dist(pose[:2], frontier):.0f} m away"
             )
             return
-        if self.turned == 0:  # a new recovery: turn towards the target's side, from here on
+        again = self.resume is not None and math.dist(pose[:2], self.resume[0]) < cfg.resume_radius
+        if self.turned == 0 and again:  # back where the last one ended: go on with its turns
+            self.turned = self.resume[1]
+        elif self.turned == 0:  # a new recovery: turn towards the target's side, from here on
             self.side = 1.0 if target_r[1] >= 0 else -1.0
             self.recovery_yaw = float(pose[2])
         self.turned += cfg.recovery_turn_deg
