@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mtgnav.cli.options import numbers, pair, pose
+from mtgnav.cli.options import live_option, numbers, pair, pose
 
 
 def _navigate_options(q: argparse.ArgumentParser) -> None:
@@ -46,6 +46,7 @@ def cmd_navigate(args: argparse.Namespace) -> int:
         result = replay_pair_command(
             args.pair, row, args.out, args.worlds, args.pairs, args.seed, args.data,
             args.config, args.set, args.replan_hz, quick=args.quick, overwrite=args.overwrite,
+            live=args.live,
         )  # fmt: skip
     else:
         if args.world is None:
@@ -56,7 +57,7 @@ def cmd_navigate(args: argparse.Namespace) -> int:
             args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz,
             0 if args.seed is None else args.seed, args.config, args.set, route=args.route,
             origin=args.origin, goal_latlon=args.goal_latlon, gnss=args.gnss,
-            overwrite=args.overwrite,
+            overwrite=args.overwrite, live=args.live,
         )  # fmt: skip
     r = result["run"]
     print(
@@ -144,6 +145,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     nav.add_argument(
         "--gnss", action="store_true", help="the robot's pose from GNSS fused with odometry"
     )
+    live_option(nav, "the run while it drives")
     _navigate_options(nav)
     nav.set_defaults(func=cmd_navigate)
     nsub = nav.add_subparsers(dest="navigate_command", metavar="SUBCOMMAND")
