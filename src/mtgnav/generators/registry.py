@@ -57,7 +57,7 @@ _TABLE, _NAV, _QUICK, _QS = "table", "navigation", "quick", "quickstart"
 ENTRIES: tuple[Entry, ...] = (
     Entry("mtg", _SHIPPED, "MTG", shipped=True, lists=frozenset({_TABLE, _NAV})),
     Entry("mtg1", _SHIPPED, "MTG^1 (no attention)", shipped=True,
-          lists=frozenset({_TABLE, _NAV})),
+          lists=frozenset({_TABLE})),
     Entry("dlow", _SHIPPED, "DLOW", shipped=True, lists=frozenset({_TABLE})),
     Entry("cvae", _SHIPPED, "CVAE", shipped=True, lists=frozenset({_TABLE})),
     Entry("geometric", _PEERS + "GeometricPeer", "geometric (lidar map-then-plan)",
