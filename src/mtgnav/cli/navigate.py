@@ -18,7 +18,7 @@ def _navigate_options(q: argparse.ArgumentParser) -> None:
         help="shipped name, registered peer (the simulation's own: "
         f"{', '.join(n for n in registry.names() if registry.entry(n).needs - {'frame'})}) or "
         "checkpoint folder (benchmark: repeat it, a row may add +route and +gnss, e.g. "
-        f"mtg+route+gnss; default {', '.join(registry.names('navigation'))})",
+        f"mtg+route+gnss; default {', '.join(registry.navigation_rows())})",
     )
     q.add_argument("--replan-hz", type=float, default=None, help="replanning rate (default 1)")
     q.add_argument("--config", type=Path, help="YAML of the loop's (benchmark's) settings")
@@ -162,7 +162,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "GIF and MCAP of a representative success and failure.",
     )
     q.add_argument("--data", type=Path, help="dataset folder: navigate its test worlds")
-    q.add_argument("--worlds", type=int, help="or: this many fresh procedural campuses (default 8)")
+    q.add_argument(
+        "--worlds", type=int, help="or: this many fresh procedural campuses (default 10)"
+    )
     q.add_argument("--pairs", type=int, help="start/goal pairs in all (default 50)")
     q.add_argument(
         "--quick",

@@ -96,6 +96,13 @@ def names(list_name: str | None = None) -> list[str]:
     return [e.name for e in ENTRIES if list_name is None or list_name in e.lists]
 
 
+def navigation_rows() -> list[str]:
+    """The navigation benchmark's default rows: its planners, the first also with the degraded
+    route (``"mtg+route"``)."""
+    first, *rest = names(_NAV)
+    return [first, f"{first}+route", *rest]
+
+
 def evaluation_names() -> list[str]:
     """Names that run on evaluation frames (all but the navigation planners, which need the
     map or the goal)."""

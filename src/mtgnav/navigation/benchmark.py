@@ -57,11 +57,9 @@ from mtgnav.world.procedural import CampusConfig
 
 log = logging.getLogger(__name__)
 
-_NAVIGATION = registry.names("navigation")
-# the default rows (50 pairs in about 26 min on 2 cores: docs/navigation.md): the registry's
-# navigation planners, the first also with the degraded route; every planner with the route and
-# a GNSS row: --route degraded --gnss
-DEFAULT_PLANNERS = [_NAVIGATION[0], f"{_NAVIGATION[0]}+route", *_NAVIGATION[1:]]
+# the default rows (50 pairs in about 26 min on 2 cores: docs/navigation.md); every planner with
+# the route and a GNSS row: --route degraded --gnss
+DEFAULT_PLANNERS = registry.navigation_rows()
 QUICK_PLANNERS = registry.names("quick")
 ROW_OPTIONS = ("route", "gnss")  # a row "mtg+route+gnss": MTG with the degraded route and GNSS
 
