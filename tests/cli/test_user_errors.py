@@ -14,8 +14,9 @@ import pytest
 from cli_output import error_line
 
 from mtgnav.cli import main
-from mtgnav.config import save_yaml
-from mtgnav.data.builder import build_dataset, synth_specs
+from mtgnav.config import save_yaml, to_dict
+from mtgnav.data.builder import _build_one, build_dataset, synth_specs
+from mtgnav.data.format import DatasetError
 from mtgnav.models.config import tiny_sizes
 from mtgnav.training.config import config_for_variant
 from mtgnav.world import Cls, SemanticMap
@@ -156,18 +157,21 @@ def _no_space(*args, **kwargs):
     raise OSError(errno.ENOSPC, "No space left on device")
 
 
-def test_disk_full_during_synth_is_one_line_and_leaves_no_half_shard(
-    tmp_path, capsys, monkeypatch, tiny_config
+def test_disk_full_while_writing_a_shard_is_one_error_and_leaves_no_half_shard(
+    tmp_path, monkeypatch, tiny_config
 ):
+    """Inside the worker that builds a world (the build runs every world in a spawned process,
+    so the failure is injected into the worker's body here; tests/cli/test_hostile_outputs.py
+    fills a real disk under the whole command)."""
     import mtgnav.data.format as fmt
 
-    config = tmp_path / "tiny.yaml"
-    save_yaml(tiny_config(), config)
     monkeypatch.setattr(fmt, "_gz", _no_space)  # fails inside the HDF5 file, mid-shard
     out = tmp_path / "ds"
-    argv = ["data", "synth", "--out", out, "--worlds", "1", "--frames-per-world", "2"]
-    fails([*argv, "--config", config, "--workers", "1"], capsys, "No space left", "campus-0000")
-    assert not (out / "manifest.json").exists()
+    (out / "worlds").mkdir(parents=True)
+    job = (synth_specs(1, 0)[0], to_dict(tiny_config(frames_per_world=2)), str(out), "sid")
+    with pytest.raises(DatasetError, match="No space left") as err:
+        _build_one(job)
+    assert "campus-0000" in str(err.value) and "\n" not in str(err.value)
     assert [p.name for p in (out / "worlds").iterdir()] == []  # no shard, sidecar or temp file
 
 

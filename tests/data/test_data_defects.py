@@ -77,6 +77,22 @@ def test_a_mount_height_the_user_sets_turns_the_range_off_or_conflicts_with_a_gi
     assert pin_mount_height(data, {"sensor.mount_height", "mount_height_range"}) == data
 
 
+def test_a_config_files_height_is_simulated_unless_the_file_also_gives_a_range():
+    data = to_dict(DatasetConfig())
+    data["sensor"]["mount_height"] = 0.9
+    alone = pin_mount_height(data, set(), {"sensor", "sensor.mount_height"})
+    assert alone["mount_height_range"] is None
+    saved = pin_mount_height(data, set(), {"sensor.mount_height", "mount_height_range"})
+    assert tuple(saved["mount_height_range"]) == (0.4, 1.0)  # a saved config: the range decides
+    # the command line's height wins over a file's range
+    assert (
+        pin_mount_height(data, {"sensor.mount_height"}, {"mount_height_range"})[
+            "mount_height_range"
+        ]
+        is None
+    )
+
+
 def _cli(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     full = os.environ | {"PYTHONPATH": str(SRC)} | (env or {})
     return subprocess.run(

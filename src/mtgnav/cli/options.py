@@ -31,9 +31,9 @@ def dataset_config(args: argparse.Namespace):
         data["frames_per_world"] = args.frames_per_world
     if getattr(args, "profile", None):
         data["task"]["profile"] = args.profile
-    given = _dotted_keys(read_yaml(args.config)) if args.config else set()
-    given |= {item.split("=", 1)[0].strip() for item in args.set or []}
-    data = pin_mount_height(apply_overrides(data, args.set or []), given)
+    in_file = _dotted_keys(read_yaml(args.config)) if args.config else set()
+    given = {item.split("=", 1)[0].strip() for item in args.set or []}
+    data = pin_mount_height(apply_overrides(data, args.set or []), given, in_file)
     return from_dict(DatasetConfig, data)
 
 

@@ -12,13 +12,9 @@ import numpy as np
 
 from mtgnav.config import ConfigError
 from mtgnav.groundtruth import GroundTruthConfig
-from mtgnav.sensors.lidar import LidarConfig
 from mtgnav.simulation.drive import RobotConfig
-from mtgnav.spec import SensorSpec, TaskSpec
-from mtgnav.world.campus import CampusConfig
+from mtgnav.simulation.settings import WorldConfig
 from mtgnav.world.localgrid import LocalGridConfig
-from mtgnav.world.people import PeopleConfig
-from mtgnav.world.scene import SceneConfig
 
 log = logging.getLogger(__name__)
 
@@ -32,20 +28,17 @@ MAX_WORKERS = 256  # --workers (processes)
 
 
 @dataclass
-class DatasetConfig:
+class DatasetConfig(WorldConfig):
     """Every setting that decides a dataset's content; saved in its manifest.
 
+    The world settings (``WorldConfig``: task, sensor, campus, people, scene, lidar) come first:
     ``task`` (what the ground truth is: K, waypoints, horizon, field of view, profile, robot
     radius) and ``sensor`` (the lidar and odometry the robot records) are the specs every
-    consumer of the dataset (models, peers, figures, the planner) reads back from the manifest.
+    consumer of the dataset (models, peers, figures, the planner) reads back from the manifest,
+    and the navigation benchmark raises a dataset's worlds with all six. Then how the data robot
+    drives, the ground truth and local grid, and the sampling.
     """
 
-    task: TaskSpec = field(default_factory=TaskSpec)
-    sensor: SensorSpec = field(default_factory=SensorSpec)
-    campus: CampusConfig = field(default_factory=CampusConfig)
-    people: PeopleConfig = field(default_factory=PeopleConfig)
-    scene: SceneConfig = field(default_factory=SceneConfig)
-    lidar: LidarConfig = field(default_factory=LidarConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     groundtruth: GroundTruthConfig = field(default_factory=GroundTruthConfig)
     grid: LocalGridConfig = field(default_factory=LocalGridConfig)
@@ -101,29 +94,34 @@ def world_seed(base: int, index: int) -> int:
     return int(np.random.SeedSequence([base, index]).generate_state(1)[0])
 
 
-def pin_mount_height(data: dict[str, Any], given: set[str]) -> dict[str, Any]:
+def pin_mount_height(
+    data: dict[str, Any], given: set[str], in_file: set[str] | frozenset[str] = frozenset()
+) -> dict[str, Any]:
     """``data`` (a DatasetConfig as plain data) with the mount height a user gave simulated.
 
-    ``given``: the dotted keys the user set (``--set`` overrides, a config file's keys). A
-    ``sensor.mount_height`` given without ``mount_height_range`` turns the range off, so every
-    world is simulated at that height; given with a range (not null) the two conflict: a
-    ConfigError says so rather than one silently overriding the other.
+    ``given``: the dotted keys set on the command line (``--set``); ``in_file``: those of the
+    ``--config`` file. A ``sensor.mount_height`` given without ``mount_height_range`` turns the
+    range off, so every world is simulated at that height (a command-line height wins over a
+    file's range); both given on the command line (the range not null) conflict, and a
+    ConfigError says so rather than one silently overriding the other. A file that holds both
+    (a saved config) is taken as it is: the range decides, the height is the nominal one.
     """
-    if "sensor.mount_height" not in given:
+    if "sensor.mount_height" in given:
+        if "mount_height_range" in given and data.get("mount_height_range") is not None:
+            raise ConfigError(
+                f"sensor.mount_height={data['sensor']['mount_height']} and mount_height_range="
+                f"{list(data['mount_height_range'])} conflict: with a range each world draws "
+                "its own height from it. Set mount_height_range=null to simulate "
+                f"{data['sensor']['mount_height']} m in every world, or give only the range"
+            )
+    elif not ("sensor.mount_height" in in_file and "mount_height_range" not in in_file):
         return data
-    height = data["sensor"]["mount_height"]
     rng = data.get("mount_height_range")
-    if "mount_height_range" in given and rng is not None:
-        raise ConfigError(
-            f"sensor.mount_height={height} and mount_height_range={list(rng)} conflict: with "
-            "a range each world draws its own height from it. Set mount_height_range=null to "
-            f"simulate {height} m in every world, or give only the range"
-        )
     if rng is not None:
         log.info(
             "sensor.mount_height=%s given: every world is simulated at it (mount_height_range "
             "%s is off)",
-            height,
+            data["sensor"]["mount_height"],
             list(rng),
         )
     return data | {"mount_height_range": None}

@@ -12,7 +12,7 @@ reachability and the shortest traversable path that SPL compares against. Pedest
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,12 +22,12 @@ from scipy import ndimage
 from mtgnav.config import ConfigError, from_dict
 from mtgnav.errors import MtgnavError
 from mtgnav.groundtruth.planner import Costmap, build_costmap, dijkstra
-from mtgnav.sensors.lidar import Lidar, LidarConfig
-from mtgnav.spec import SensorSpec, TaskSpec
-from mtgnav.world.campus import CampusConfig, generate_campus
+from mtgnav.sensors.lidar import Lidar
+from mtgnav.simulation.settings import WorldConfig
+from mtgnav.world.campus import generate_campus
 from mtgnav.world.grid import SemanticMap
-from mtgnav.world.people import Crowd, PeopleConfig
-from mtgnav.world.scene import Scene, SceneConfig, build_scene
+from mtgnav.world.people import Crowd
+from mtgnav.world.scene import Scene, build_scene
 
 
 class NavigationError(MtgnavError, ValueError):
@@ -36,17 +36,11 @@ class NavigationError(MtgnavError, ValueError):
 
 
 @dataclass
-class WorldSettings:
-    """How worlds are raised and sensed: the dataset settings of the same names (a benchmark on
-    a dataset's test worlds reads them from its manifest), plus the collision and search
-    settings of navigation (lengths [m])."""
+class WorldSettings(WorldConfig):
+    """How worlds are raised and sensed (``WorldConfig``, the settings a dataset shares: a
+    benchmark on a dataset's test worlds reads them from its manifest), plus the collision and
+    search settings of navigation (lengths [m])."""
 
-    task: TaskSpec = field(default_factory=TaskSpec)
-    sensor: SensorSpec = field(default_factory=SensorSpec)
-    campus: CampusConfig = field(default_factory=CampusConfig)
-    scene: SceneConfig = field(default_factory=SceneConfig)
-    people: PeopleConfig = field(default_factory=PeopleConfig)
-    lidar: LidarConfig = field(default_factory=LidarConfig)
     obstacle_height: float = 0.25  # solid columns taller than this above the ground collide
     planning_resolution: float = 0.2  # reachability / shortest-path grid (nearest multiple of
     # the map's resolution)
@@ -60,8 +54,7 @@ class WorldSettings:
     def from_dataset(cls, settings: dict[str, Any], where: str) -> WorldSettings:
         """The settings of a dataset manifest's ``settings`` (unknown keys such as frames per
         world are the dataset's own and ignored)."""
-        keys = ("task", "sensor", "campus", "scene", "people", "lidar")
-        data = {k: settings[k] for k in keys if k in settings}
+        data = WorldConfig.part_of(settings)
         res = settings.get("groundtruth", {}).get("planning_resolution")
         if res is not None:
             data["planning_resolution"] = res
