@@ -22,7 +22,7 @@ from mtgnav.sensors.synthetic import box_observation
 from mtgnav.spec import SensorSpec
 from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.classes import Cls
-from mtgnav.world.scene import build_scene
+from mtgnav.world.scene import SceneConfig, build_scene
 
 GOLDEN = Path(__file__).parent / "data" / "planner_golden.npz"
 XT16 = Path(__file__).parents[2] / "../shared/data/real_scans/hesai_xt16_1732848128093928016.pcd"
@@ -99,7 +99,12 @@ def street_scene() -> dict:
 def campus_scans(n: int = 5) -> list[Scan]:
     """``n`` simulated VLP-16 scans along a sidewalk of a small procedural campus, with people."""
     m = generate_campus(CampusConfig(size_m=(80.0, 80.0)), seed=0)
-    scene = build_scene(m, seed=0)
+    # The flat lawns and constant materials of the scenes the golden was made in (the rough
+    # lawns and per-world materials draw from generators of their own, so the rest is as then).
+    flat = SceneConfig(
+        grass_height=0.0, grass_roughness=0.0, blade_density=0.0, refl_world_spread=0.0
+    )
+    scene = build_scene(m, flat, seed=0)
     cells = np.argwhere(m.classes == Cls.SIDEWALK)
     start = m.frame.cell_centre(cells[len(cells) // 3])
     rng = np.random.default_rng(3)
