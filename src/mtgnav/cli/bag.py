@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
 from pathlib import Path
 
-from mtgnav.cli.options import bag_input_options, odom_topic, pair
+from mtgnav.cli.options import bag_input_options, bag_topics, live_option, pair
 
 
 def cmd_bag_info(args: argparse.Namespace) -> int:
@@ -22,22 +24,25 @@ def cmd_bag_plan(args: argparse.Namespace) -> int:
     from mtgnav.planning.replay import ReplayConfig, replay_bag
 
     cfg = ReplayConfig(
-        cloud_topic=args.cloud_topic,
-        odom_topic=odom_topic(args),
+        **bag_topics(args),
         odom_source=args.odom_source,
         path_topic=args.path_topic,
         markers_topic=args.markers_topic,
         copy_clouds=not args.no_clouds,
         goal=args.goal,
         goal_map=args.goal_map,
-        pose_topic=args.pose_topic,
-        map_frame=args.map_frame or None,
-        base_frame=args.base_frame,
         format=args.format,
     )
     backend = "onnx" if str(args.generator).endswith(".onnx") else "torch"
     planner = Planner(args.generator, backend=backend)
-    summary = replay_bag(args.bag, args.out, planner, cfg, overwrite=args.overwrite)
+    with contextlib.ExitStack() as stack:
+        live = None
+        if args.live is not None:
+            from mtgnav.planning.foxglove import BagLiveView
+
+            live = stack.enter_context(BagLiveView(args.live))
+            print(f"serving the replay live on ws://127.0.0.1:{live.port}", file=sys.stderr)
+        summary = replay_bag(args.bag, args.out, planner, cfg, args.overwrite, live)
     print(f"wrote {summary.line()}")
     return 0
 
@@ -88,8 +93,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="with --goal-map: PoseStamped, PoseWithCovarianceStamped, Odometry or tf topic in "
         "the map frame",
     )
-    q.add_argument("--map-frame", default="map", help="frame of the poses ('' to skip the check)")
-    q.add_argument("--base-frame", default="base_link", help="robot frame (for a tf pose topic)")
     q.add_argument(
         "--format",
         choices=["ros1", "ros2-sqlite3", "ros2-mcap"],
@@ -107,4 +110,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument("--no-clouds", action="store_true", help="do not copy the clouds")
     q.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    live_option(q, "each cloud and plan as the replay makes it")
     q.set_defaults(func=cmd_bag_plan)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mtgnav.cli.options import numbers, pair, pose
+from mtgnav.cli.options import live_option, numbers, pair, pose
+from mtgnav.generators import registry
 
 
 def _navigate_options(q: argparse.ArgumentParser) -> None:
@@ -14,9 +15,10 @@ def _navigate_options(q: argparse.ArgumentParser) -> None:
         "--planner",
         action="append",
         metavar="NAME|CHECKPOINT",
-        help="shipped name, registered peer, checkpoint folder, 'oracle' or 'straight' "
-        "(benchmark: repeat it, a row may add +route and +gnss, e.g. mtg+route+gnss; default "
-        "mtg, mtg1, geometric, library, oracle)",
+        help="shipped name, registered peer (the simulation's own: "
+        f"{', '.join(n for n in registry.names() if registry.entry(n).needs - {'frame'})}) or "
+        "checkpoint folder (benchmark: repeat it, a row may add +route and +gnss, e.g. "
+        f"mtg+route+gnss; default {', '.join(registry.names('navigation'))})",
     )
     q.add_argument("--replan-hz", type=float, default=None, help="replanning rate (default 1)")
     q.add_argument("--config", type=Path, help="YAML of the loop's (benchmark's) settings")
@@ -46,6 +48,7 @@ def cmd_navigate(args: argparse.Namespace) -> int:
         result = replay_pair_command(
             args.pair, row, args.out, args.worlds, args.pairs, args.seed, args.data,
             args.config, args.set, args.replan_hz, quick=args.quick, overwrite=args.overwrite,
+            live=args.live,
         )  # fmt: skip
     else:
         if args.world is None:
@@ -56,7 +59,7 @@ def cmd_navigate(args: argparse.Namespace) -> int:
             args.world, args.planner[0], args.out, args.start, args.goal, args.replan_hz,
             0 if args.seed is None else args.seed, args.config, args.set, route=args.route,
             origin=args.origin, goal_latlon=args.goal_latlon, gnss=args.gnss,
-            overwrite=args.overwrite,
+            overwrite=args.overwrite, live=args.live,
         )  # fmt: skip
     r = result["run"]
     print(
@@ -144,6 +147,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     nav.add_argument(
         "--gnss", action="store_true", help="the robot's pose from GNSS fused with odometry"
     )
+    live_option(nav, "the run while it drives")
     _navigate_options(nav)
     nav.set_defaults(func=cmd_navigate)
     nsub = nav.add_subparsers(dest="navigate_command", metavar="SUBCOMMAND")

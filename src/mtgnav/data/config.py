@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from mtgnav import seeds
 from mtgnav.config import ConfigError
 from mtgnav.groundtruth import GroundTruthConfig
 from mtgnav.simulation.drive import RobotConfig
@@ -91,7 +92,7 @@ class WorldSpec:
 
 def world_seed(base: int, index: int) -> int:
     """Independent, reproducible seed of world ``index`` of a dataset seeded ``base``."""
-    return int(np.random.SeedSequence([base, index]).generate_state(1)[0])
+    return seeds.world_seed(base, index, "dataset")
 
 
 def pin_mount_height(
