@@ -15,9 +15,6 @@ from mtgnav.spec import SensorSpec
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "mtgnav"
 
-# Owned by the data/world split (issue 17, item 1), which brings them in line.
-PENDING = {"DatasetConfig", "WorldSpec", "PeopleConfig"}
-
 
 def config_classes():
     """(path, ClassDef) of every dataclass named *Config, *Settings, *Spec or Topics."""
@@ -54,9 +51,8 @@ def problems(node: ast.ClassDef) -> list[str]:
 def test_every_config_raises_config_error_naming_the_field():
     found = {node.name: problems(node) for _, node in config_classes()}
     assert len(found) > 30  # the walk finds the configs
-    wrong = {name: p for name, p in found.items() if p and name not in PENDING}
+    wrong = {name: p for name, p in found.items() if p}
     assert not wrong, wrong
-    assert PENDING <= set(found), "a pending config was renamed: update PENDING"
 
 
 def test_the_checker_catches_a_bare_value_error():

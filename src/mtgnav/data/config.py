@@ -52,6 +52,7 @@ class DatasetConfig(WorldConfig):
     mount_height_range: tuple[float, float] | None = (0.4, 1.0)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.mount_height_range is not None:
             mh = self.mount_height_range
             if len(mh) != 2 or not 0 < mh[0] <= mh[1] < 100:
@@ -68,7 +69,9 @@ class DatasetConfig(WorldConfig):
         if self.sample_stride < 1:
             raise ConfigError(f"DatasetConfig.sample_stride must be >= 1, got {self.sample_stride}")
         if any(f < 0 for f in self.split) or abs(sum(self.split) - 1.0) > 1e-6:
-            raise ValueError(f"split fractions must be >= 0 and sum to 1, got {self.split}")
+            raise ConfigError(
+                f"DatasetConfig.split fractions must be >= 0 and sum to 1, got {self.split}"
+            )
         self.robot.check_sensor(self.sensor)
         self.groundtruth.check_task(self.task)
 
@@ -88,6 +91,18 @@ class WorldSpec:
     map_kwargs: tuple[tuple[str, Any], ...] = ()
     area: tuple[float, float, float, float] | None = None
     context: tuple[float, float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if not self.name or "/" in self.name:
+            raise ConfigError(f"WorldSpec.name must be a file name (no '/'), got {self.name!r}")
+        if not 0 <= self.seed < 2**64:
+            raise ConfigError(f"WorldSpec.seed must lie in 0..2**64-1, got {self.seed}")
+        for name in ("area", "context"):
+            box = getattr(self, name)
+            if box is not None and (len(box) != 4 or not (box[0] < box[2] and box[1] < box[3])):
+                raise ConfigError(
+                    f"WorldSpec.{name} must be (xmin, ymin, xmax, ymax) with min < max, got {box}"
+                )
 
 
 def world_seed(base: int, index: int) -> int:

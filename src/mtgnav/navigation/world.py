@@ -46,6 +46,7 @@ class WorldSettings(WorldConfig):
     # the map's resolution)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         for name in ("obstacle_height", "planning_resolution"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(f"WorldSettings.{name} must be > 0, got {getattr(self, name)}")

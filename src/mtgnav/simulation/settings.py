@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from mtgnav.config import ConfigError
 from mtgnav.sensors.lidar import LidarConfig
 from mtgnav.spec import SensorSpec, TaskSpec
 from mtgnav.world.campus import CampusConfig
@@ -27,7 +28,26 @@ class WorldConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     lidar: LidarConfig = field(default_factory=LidarConfig)
 
+    def __post_init__(self) -> None:
+        for f in fields(WorldConfig):
+            want = _TYPES[f.name]
+            if not isinstance(getattr(self, f.name), want):
+                raise ConfigError(
+                    f"WorldConfig.{f.name} must be a {want.__name__}, "
+                    f"got {type(getattr(self, f.name)).__name__}"
+                )
+
     @staticmethod
     def part_of(settings: dict[str, Any]) -> dict[str, Any]:
         """The WorldConfig keys of plain settings (a manifest's ``settings``) that are there."""
         return {f.name: settings[f.name] for f in fields(WorldConfig) if f.name in settings}
+
+
+_TYPES = {
+    "task": TaskSpec,
+    "sensor": SensorSpec,
+    "campus": CampusConfig,
+    "people": PeopleConfig,
+    "scene": SceneConfig,
+    "lidar": LidarConfig,
+}

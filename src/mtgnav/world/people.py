@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mtgnav.config import ConfigError
 from mtgnav.world.classes import NUM_CLASSES, Cls
 from mtgnav.world.grid import SemanticMap
 
@@ -44,18 +45,24 @@ class PeopleConfig:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.density) and self.density >= 0):
-            raise ValueError(f"density must be a finite count >= 0, got {self.density}")
+            raise ConfigError(
+                f"PeopleConfig.density must be a finite count >= 0, got {self.density}"
+            )
         if self.count is not None and self.count < 0:
-            raise ValueError(f"count must be >= 0 or None, got {self.count}")
+            raise ConfigError(f"PeopleConfig.count must be >= 0 or None, got {self.count}")
         for name in ("speed", "radius", "height", "leg_length"):
             lo, hi = getattr(self, name)
             if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
-                raise ValueError(f"{name} must be a range 0 < low <= high, got {(lo, hi)}")
+                raise ConfigError(
+                    f"PeopleConfig.{name} must be a range 0 < low <= high, got {(lo, hi)}"
+                )
         for name in ("grass_share", "standing_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
+                raise ConfigError(
+                    f"PeopleConfig.{name} must lie in [0, 1], got {getattr(self, name)}"
+                )
         if self.waypoints < 2:
-            raise ValueError(f"waypoints must be at least 2, got {self.waypoints}")
+            raise ConfigError(f"PeopleConfig.waypoints must be at least 2, got {self.waypoints}")
 
 
 def _lut(classes) -> np.ndarray:
