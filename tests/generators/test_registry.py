@@ -58,7 +58,7 @@ def test_default_lists_come_from_the_registry():
     assert registry.names("table") == [
         "mtg", "mtg1", "dlow", "cvae", "geometric", "library", "straight", "random",
     ]  # fmt: skip
-    assert registry.names("navigation") == ["mtg", "mtg1", "geometric", "library", "map-oracle"]
+    assert registry.names("navigation") == ["mtg", "geometric", "library", "map-oracle"]
     assert registry.shipped_names() == ("mtg", "mtg1", "dlow", "cvae")
     with pytest.raises(ValueError, match="unknown default list"):
         registry.names("favourites")

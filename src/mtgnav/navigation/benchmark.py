@@ -57,7 +57,11 @@ from mtgnav.world.grid import SemanticMap
 
 log = logging.getLogger(__name__)
 
-DEFAULT_PLANNERS = registry.names("navigation")
+_NAVIGATION = registry.names("navigation")
+# the default rows (50 pairs in about 26 min on 2 cores: docs/navigation.md): the registry's
+# navigation planners, the first also with the degraded route; every planner with the route and
+# a GNSS row: --route degraded --gnss
+DEFAULT_PLANNERS = [_NAVIGATION[0], f"{_NAVIGATION[0]}+route", *_NAVIGATION[1:]]
 QUICK_PLANNERS = registry.names("quick")
 ROW_OPTIONS = ("route", "gnss")  # a row "mtg+route+gnss": MTG with the degraded route and GNSS
 
@@ -111,7 +115,7 @@ class BenchmarkConfig:
     nav: NavConfig = field(default_factory=NavConfig)
     degrade: DegradeConfig = field(default_factory=DegradeConfig)  # the rows with a route
     gnss: GnssConfig = field(default_factory=GnssConfig)  # the rows on GNSS
-    pairs: int = 16  # in all, spread evenly over the worlds (20 min budget: docs/routes.md)
+    pairs: int = 50  # in all, spread evenly over the worlds (budget: docs/navigation.md)
     distance: tuple[float, float] = (50.0, 300.0)  # straight-line start-goal distance
     seed: int = 1
 
