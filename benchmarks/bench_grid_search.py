@@ -26,7 +26,7 @@ from skimage.graph import MCP_Geometric  # noqa: E402
 from mtgnav.groundtruth import GroundTruthConfig, build_costmap, dijkstra  # noqa: E402
 from mtgnav.groundtruth.planner import DC, DR  # noqa: E402
 from mtgnav.spec import TaskSpec  # noqa: E402
-from mtgnav.world.procedural import CampusConfig, generate_campus  # noqa: E402
+from mtgnav.world.campus import CampusConfig, generate_campus  # noqa: E402
 
 
 def grid_graph(cost: np.ndarray, cell: float) -> coo_matrix:

@@ -26,8 +26,9 @@ from pathlib import Path
 
 import ray
 
-from mtgnav.data.builder import DatasetConfig, build_dataset, synth_specs
-from mtgnav.world.procedural import CampusConfig
+from mtgnav.data.builder import build_dataset, synth_specs
+from mtgnav.data.config import DatasetConfig
+from mtgnav.world.campus import CampusConfig
 
 
 def timed_build(workers: int, cfg: DatasetConfig, worlds: int, root: Path) -> dict:

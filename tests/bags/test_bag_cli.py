@@ -13,8 +13,8 @@ from mtgnav.planning.foxglove import BagLiveView
 from mtgnav.planning.replay import ReplayConfig, replay_bag
 from mtgnav.simulation.record import RecordConfig, record_bag
 from mtgnav.spec import SensorSpec
+from mtgnav.world.campus import CampusConfig, generate_campus
 from mtgnav.world.io import save_semantic_map
-from mtgnav.world.procedural import CampusConfig, generate_campus
 
 
 @pytest.fixture(scope="module")

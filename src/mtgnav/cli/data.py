@@ -23,8 +23,30 @@ def cmd_data_synth(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_data_fresh(args: argparse.Namespace) -> int:
+    from mtgnav.data.builder import FRESH_SEEDS, build_dataset, fresh_specs
+
+    args.seed = FRESH_SEEDS[0]  # the manifest's seed; each world has its own (fresh_specs)
+    cfg = dataset_config(args)
+    man = build_dataset(
+        cfg,
+        fresh_specs(),
+        args.out,
+        args.workers,
+        extra={"benchmark": "fresh", "seeds": list(FRESH_SEEDS)},
+        executor=args.executor,
+        address=args.address,
+        test_only=True,
+    )
+    c = man["counts"]
+    print(f"wrote {args.out}: {c['worlds']} test-only worlds, {c['samples']} samples")
+    return 0
+
+
 def cmd_data_build(args: argparse.Namespace) -> int:
-    from mtgnav.data.builder import area_specs, build_dataset, fit_to_map
+    from mtgnav.data.areas import area_specs
+    from mtgnav.data.builder import build_dataset
+    from mtgnav.data.config import fit_to_map
     from mtgnav.world.io import load_map
 
     kwargs = {"resolution": args.resolution} if args.resolution else {}
@@ -84,9 +106,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     data = sub.add_parser("data", help="build, inspect and summarise datasets")
     dsub = data.add_subparsers(dest="data_command", required=True, metavar="SUBCOMMAND")
 
-    def add_build_args(q: argparse.ArgumentParser) -> None:
+    def add_build_args(q: argparse.ArgumentParser, seed: bool = True) -> None:
         q.add_argument("--out", required=True, type=Path, help="dataset folder to write")
-        q.add_argument("--seed", type=int, default=0, help="seed of the whole dataset")
+        if seed:
+            q.add_argument("--seed", type=int, default=0, help="seed of the whole dataset")
         q.add_argument(
             "--frames-per-world",
             type=int,
@@ -135,6 +158,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--worlds", type=int, default=50, help="number of worlds (default 50)")
     add_build_args(q)
     q.set_defaults(func=cmd_data_synth)
+
+    q = dsub.add_parser(
+        "fresh",
+        help="build the fresh benchmark (test-only worlds of two seeds nobody tuned on)",
+        description="Build the fresh benchmark: 12 procedural campuses from each of the seeds "
+        "60913 and 81457, never used in development, every world in the test split "
+        "(docs/data.md). Settings as data synth's (--set, --config).",
+    )
+    add_build_args(q, seed=False)
+    q.set_defaults(func=cmd_data_fresh)
 
     q = dsub.add_parser(
         "build",

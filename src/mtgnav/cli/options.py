@@ -7,11 +7,22 @@ import re
 from pathlib import Path
 
 
+def _dotted_keys(data: dict, prefix: str = "") -> set[str]:
+    """Every ``a.b.c`` key path of nested plain data."""
+    keys = set()
+    for k, v in data.items():
+        keys.add(prefix + k)
+        if isinstance(v, dict):
+            keys |= _dotted_keys(v, f"{prefix}{k}.")
+    return keys
+
+
 def dataset_config(args: argparse.Namespace):
     """The ``DatasetConfig`` of ``--config`` (or the defaults) with ``--seed``,
-    ``--frames-per-world``, ``--profile`` and the ``--set`` overrides applied."""
-    from mtgnav.config import apply_overrides, from_dict, load_yaml, to_dict
-    from mtgnav.data.builder import DatasetConfig
+    ``--frames-per-world``, ``--profile`` and the ``--set`` overrides applied; a mount height
+    the user gave (in either) is the one simulated (``pin_mount_height``)."""
+    from mtgnav.config import apply_overrides, from_dict, load_yaml, read_yaml, to_dict
+    from mtgnav.data.config import DatasetConfig, pin_mount_height
 
     cfg = load_yaml(DatasetConfig, args.config) if args.config else DatasetConfig()
     data = to_dict(cfg)
@@ -20,7 +31,10 @@ def dataset_config(args: argparse.Namespace):
         data["frames_per_world"] = args.frames_per_world
     if getattr(args, "profile", None):
         data["task"]["profile"] = args.profile
-    return from_dict(DatasetConfig, apply_overrides(data, args.set or []))
+    in_file = _dotted_keys(read_yaml(args.config)) if args.config else set()
+    given = {item.split("=", 1)[0].strip() for item in args.set or []}
+    data = pin_mount_height(apply_overrides(data, args.set or []), given, in_file)
+    return from_dict(DatasetConfig, data)
 
 
 def pair(text: str) -> tuple[float, float]:

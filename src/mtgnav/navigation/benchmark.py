@@ -52,8 +52,8 @@ from mtgnav.planning.navigator import Navigator
 from mtgnav.planning.route import Route
 from mtgnav.seeds import world_seed
 from mtgnav.spec import SensorSpec
+from mtgnav.world.campus import CampusConfig
 from mtgnav.world.grid import SemanticMap
-from mtgnav.world.procedural import CampusConfig
 
 log = logging.getLogger(__name__)
 
