@@ -23,6 +23,19 @@ from mtgnav.world.io import save_semantic_map
 SUBPROTOCOL = "foxglove.sdk.v1"
 
 
+def port_closes(port: int, within: float = 10.0) -> bool:
+    """Whether localhost ``port`` refuses connections within ``within`` seconds (the SDK's server
+    stops its listener on a thread of its own, so a loaded machine may see it a moment late)."""
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=2).close()
+        except OSError:
+            return True
+        time.sleep(0.1)
+    return False
+
+
 class Client:
     """A minimal WebSocket client (RFC 6455) asking for the Foxglove subprotocol."""
 
@@ -124,8 +137,7 @@ def test_live_view_serves_the_run_to_a_foxglove_client(lane):
     assert view.out.counts["/plan"] == len(run.plans)
     assert view.out.counts["/pose"] == -(-len(run.poses) // view.cfg.pose_stride)
     assert view.out.counts["/lidar"] == view.out.counts["/people"] > 0
-    with pytest.raises(OSError):  # stopped: the port no longer accepts connections
-        socket.create_connection(("127.0.0.1", port), timeout=2).close()
+    assert port_closes(port)  # stopped: the port no longer accepts connections
 
 
 def test_navigate_live_serves_while_it_drives_and_frees_the_port(lane, tmp_path, capsys):
@@ -137,8 +149,7 @@ def test_navigate_live_serves_while_it_drives_and_frees_the_port(lane, tmp_path,
     assert result["run"]["outcome"] == "reached"
     assert f"serving the run live on ws://127.0.0.1:{port}" in capsys.readouterr().err
     assert (tmp_path / "run" / "run.mcap").stat().st_size > 0  # the recording as without --live
-    with pytest.raises(OSError):
-        socket.create_connection(("127.0.0.1", port), timeout=2).close()
+    assert port_closes(port)
 
 
 def test_a_taken_port_is_refused_by_name(lane, tmp_path):
