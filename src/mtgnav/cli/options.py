@@ -31,9 +31,9 @@ def dataset_config(args: argparse.Namespace):
         data["frames_per_world"] = args.frames_per_world
     if getattr(args, "profile", None):
         data["task"]["profile"] = args.profile
-    given = _dotted_keys(read_yaml(args.config)) if args.config else set()
-    given |= {item.split("=", 1)[0].strip() for item in args.set or []}
-    data = pin_mount_height(apply_overrides(data, args.set or []), given)
+    in_file = _dotted_keys(read_yaml(args.config)) if args.config else set()
+    given = {item.split("=", 1)[0].strip() for item in args.set or []}
+    data = pin_mount_height(apply_overrides(data, args.set or []), given, in_file)
     return from_dict(DatasetConfig, data)
 
 
@@ -76,6 +76,18 @@ def odom_topic(args: argparse.Namespace) -> str | None:
     return args.odom_topic
 
 
+def bag_topics(args: argparse.Namespace) -> dict[str, str | None]:
+    """The ``bags.Topics`` fields the command line gives (``bag_input_options``, --pose-topic);
+    those left out keep the ``Topics`` defaults."""
+    given = {"cloud_topic": args.cloud_topic, "pose_topic": args.pose_topic}
+    given["base_frame"] = args.base_frame
+    topics = {k: v for k, v in given.items() if v is not None}
+    topics["odom_topic"] = odom_topic(args)
+    if args.map_frame is not None:
+        topics["map_frame"] = args.map_frame or None
+    return topics
+
+
 def bag_input_options(q: argparse.ArgumentParser) -> None:
     """The input bag and its sensor topics, shared by ``data from-bag`` and ``bag plan``."""
     q.add_argument("bag", type=Path, help="ROS 1 .bag file or ROS 2 bag folder (or .mcap/.db3)")
@@ -93,9 +105,24 @@ def bag_input_options(q: argparse.ArgumentParser) -> None:
         "from the clouds (scan-to-scan registration) for a bag without odometry, flagged as "
         "estimated in the outputs",
     )
+    q.add_argument("--map-frame", help="frame of the poses (default map; '' to skip the check)")
+    q.add_argument("--base-frame", help="robot frame, for a tf pose topic (default base_link)")
 
 
 NUMBER_LIST = re.compile(r"-[0-9.]+(?:[eE][-+]?[0-9]+)?(?:,[-+]?[0-9.]+(?:[eE][-+]?[0-9]+)?)+")
+
+
+def live_option(q: argparse.ArgumentParser, what: str) -> None:
+    """``--live [PORT]``: serve ``what`` to Foxglove as it happens (default port 8765)."""
+    q.add_argument(
+        "--live",
+        type=int,
+        nargs="?",
+        const=8765,  # planning.foxglove.DEFAULT_PORT (not imported: the CLI starts light)
+        metavar="PORT",
+        help=f"serve {what} live to Foxglove (WebSocket on 127.0.0.1:PORT, default 8765, 0: "
+        "any free port; in Foxglove: Open connection)",
+    )
 
 
 def value_options(parser: argparse.ArgumentParser) -> set[str]:

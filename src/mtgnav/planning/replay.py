@@ -30,6 +30,7 @@ import os
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -47,12 +48,16 @@ from mtgnav.bags import (
 )
 from mtgnav.bags.io import interpolate_poses
 from mtgnav.bags.messages import stamp_ns_of, velocity_of
+from mtgnav.bags.topics import Topics
 from mtgnav.config import ConfigError
 from mtgnav.planning.history import HistoryError
 from mtgnav.planning.navigator import Navigator
 from mtgnav.planning.planner import Planner
 from mtgnav.sensors.pointcloud import PointCloudError
 from mtgnav.world.grid import to_robot_frame
+
+if TYPE_CHECKING:
+    from mtgnav.planning.foxglove import BagLiveView
 
 STRING_TYPE = "std_msgs/msg/String"
 LIDAR_ODOMETRY_WARNING = (
@@ -62,11 +67,10 @@ LIDAR_ODOMETRY_WARNING = (
 
 
 @dataclass
-class ReplayConfig:
-    """Topics in and out, the goal, and the output format."""
+class ReplayConfig(Topics):
+    """Topics in (``Topics``; odom_topic None with odom_source "lidar") and out, the goal, and
+    the output format."""
 
-    cloud_topic: str = "/velodyne_points"
-    odom_topic: str | None = "/odom"  # None with odom_source "lidar"
     path_topic: str = "/mtgnav/path"
     markers_topic: str = "/mtgnav/trajectories"
     status_topic: str = "/mtgnav/plan"
@@ -74,8 +78,6 @@ class ReplayConfig:
     goal: tuple[float, float] | None = None  # robot frame [m]; None: (horizon, 0)
     goal_map: tuple[float, float] | None = None  # map frame [m]: drive a Navigator to it
     pose_topic: str | None = None  # the robot's map-frame poses (needed with goal_map)
-    map_frame: str | None = "map"  # poses must be in this frame; None: not checked
-    base_frame: str = "base_link"  # child frame picked on a tf pose topic
     max_pose_gap: float = 0.5  # [s] bracketing poses at most this far apart
     format: str | None = None  # output bag format; None: the input's
     max_bad_share: float = 0.5  # more clouds that do not fit the sensor spec: an error
@@ -83,6 +85,7 @@ class ReplayConfig:
     # clouds (lidar odometry), flagged in every plan's warnings
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.odom_source not in ("topic", "lidar"):
             raise ConfigError(
                 f"ReplayConfig.odom_source {self.odom_source!r} is not 'topic' or 'lidar'"
@@ -95,7 +98,8 @@ class ReplayConfig:
         outs = [self.path_topic, self.markers_topic, self.status_topic]
         if len(set(outs)) < 3 or set(outs) & {self.cloud_topic, self.odom_topic}:
             raise ConfigError(
-                f"ReplayConfig: output topics {outs} must be distinct from the inputs"
+                f"ReplayConfig.path_topic, markers_topic, status_topic: output topics {outs} "
+                "must be distinct from each other and from the inputs"
             )
         if self.goal_map is not None and not self.pose_topic:
             raise ConfigError("ReplayConfig.goal_map needs a pose_topic (--pose-topic)")
@@ -150,8 +154,10 @@ def replay_bag(
     planner: Planner,
     cfg: ReplayConfig | None = None,
     overwrite: bool = False,
+    live: BagLiveView | None = None,
 ) -> ReplaySummary:
-    """Replay ``bag_path`` through ``planner`` and write the plans to the bag ``out``."""
+    """Replay ``bag_path`` through ``planner`` and write the plans to the bag ``out``; ``live``
+    also serves each cloud and plan to Foxglove as it comes."""
     cfg = cfg or ReplayConfig()
     bag_path, out = Path(bag_path), Path(out)
     src, dst = bag_path.resolve(), out.resolve()
@@ -210,6 +216,8 @@ def replay_bag(
                 except HistoryError:
                     summary.bad_clouds += 1  # a cloud not after the previous one
                     continue
+                if live is not None:
+                    live.on_cloud(cloud.points, cloud.stamp_ns, cloud.frame_id)
                 info: dict = {}
                 if nav is None:
                     try:
@@ -248,6 +256,16 @@ def replay_bag(
                     plan.blocked if nav is None else cmd.vetoed,
                 )
                 w.write(cfg.markers_topic, MARKERS_TYPE, markers, bag_ns)
+                if live is not None:
+                    live.on_plan(
+                        plan.trajectories,
+                        plan.chosen if nav is None else cmd.chosen,
+                        plan.blocked if nav is None else cmd.vetoed,
+                        plan.status if nav is None else cmd.status,
+                        cloud.stamp_ns,
+                        cloud.frame_id,
+                        z,
+                    )
                 record = plan.to_json() | info
                 if estimated is not None:
                     record["warnings"] = [*record["warnings"], LIDAR_ODOMETRY_WARNING]
