@@ -1,9 +1,9 @@
 variant: mtg1
-data: /work/data/default
-out: runs/final/mtg1
+data: data/default
+out: runs/final2/mtg1
 init_from: null
 epochs: 100
-max_steps: 3000
+max_steps: 6000
 max_minutes: null
 batch_size: 32
 lr: 0.001
@@ -19,17 +19,13 @@ val_every: 1
 log_every: 20
 checkpoint_every: 500
 progress: false
-tensorboard: false
+tensorboard: true
 model:
   latent: dlow
   attention: false
   step_clip: 1.0
   step_head: tanh
   decoder_input: constant
-  traversability_head: true
-  head_stride: 4
-  head_channels: 16
-  intensity_norm: scan
   encoder: range
   front_sector_deg: 200.0
   range_intensity: true
@@ -109,8 +105,6 @@ loss:
   final: 1.0
   diversity: 1.0
   traversability: 5.0
-  head: 1.0
-  head_sdf_clip: 3.0
   reconstruction_mode: nearest
   diversity_mode: mtg
   assignment: nearest
@@ -119,11 +113,11 @@ loss:
   traversability_samples: 4
 augment:
   enabled: true
-  p_intensity_scale: 0.5
+  p_intensity_scale: 0.0
   intensity_scale:
   - 0.5
   - 1.5
-  p_intensity_absent: 0.1
+  p_intensity_absent: 0.0
   p_low_rings: 0.3
   low_rings_max: 3
   low_rings_sector_deg:
