@@ -129,14 +129,18 @@ def test_planning_with_the_onnx_backend_never_imports_torch(mtg_onnx):
 
     planner = Planner.from_pretrained("mtg")
     torch_plan = summary(planner.plan_clouds(scene_clouds(), velocity=(1.0, 0.0), goal=(10.0, 5.0)))
-    for key in ("unrefined", "confidence"):  # the networks' outputs
+    head = torch_plan["unrefined"] is not None  # weights with a traversability head refine
+    for key in ("unrefined" if head else "raw_trajectories", "confidence"):  # the networks' own
         np.testing.assert_allclose(onnx_plan[key], torch_plan[key], atol=TOL, rtol=0)
-    # refined on grids that agree to TOL: ten gradient steps keep the paths within a millimetre
-    # or so (the bilinear field's gradient changes where a sample crosses a cell border)
-    np.testing.assert_allclose(
-        onnx_plan["raw_trajectories"], torch_plan["raw_trajectories"], atol=0.01, rtol=0
-    )
-    np.testing.assert_allclose(onnx_plan["offwalk"], torch_plan["offwalk"], atol=0.02, rtol=0)
+    if head:
+        # refined on grids that agree to TOL: ten gradient steps keep the paths within a
+        # millimetre or so (the bilinear field's gradient changes where a sample crosses a cell)
+        np.testing.assert_allclose(
+            onnx_plan["raw_trajectories"], torch_plan["raw_trajectories"], atol=0.01, rtol=0
+        )
+        np.testing.assert_allclose(onnx_plan["offwalk"], torch_plan["offwalk"], atol=0.02, rtol=0)
+    else:
+        assert onnx_plan["offwalk"] is None and onnx_plan["unrefined"] is None
     for key in ("status", "chosen", "blocked"):
         assert onnx_plan[key] == torch_plan[key], key
     # clear length is measured in steps of 0.05 m along the path: equal up to one step
