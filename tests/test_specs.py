@@ -101,7 +101,7 @@ def test_evaluation_uses_the_dataset_specs_and_refuses_another_sensor(
         max_frames=2,
         progress=False,
     )
-    assert "geometric" in summary and len(summary) == 3  # + the oracle row
+    assert "geometric" in summary and len(summary) == 4  # + the oracle, the run refined on its head
     with pytest.raises(CheckpointError, match=r"mount_height 0.6 vs 0.9.*scan_period"):
         evaluate_dataset(["mtg"], tall_dataset, "all", tmp_path / "bad", progress=False)
     assert not (tmp_path / "bad" / "results.json").exists()

@@ -15,7 +15,7 @@ from mtgnav.spec import SensorSpec, TaskSpec
 from mtgnav.training.config import TrainConfig, config_for_variant
 from mtgnav.world.localgrid import LocalGridConfig
 
-GRID = LocalGridConfig(x_range=(-2.0, 18.0), y_range=(-17.0, 17.0), resolution=1.0)
+GRID = LocalGridConfig(x_range=(-2.0, 18.0), y_range=(-18.0, 18.0), resolution=1.0)
 SENSOR = SensorSpec(azimuth_resolution_deg=5.625)  # 16 x 64
 TASK = TaskSpec(k=3)
 GEOMETRY = SENSOR.geometry()

@@ -63,7 +63,7 @@ def test_trajectory_metrics_on_a_known_case():
     traj = torch.stack([straight, shifted])[None]  # (1, 2, 16, 2)
     gt = torch.stack([straight, left])[None]  # (1, 2, 16, 2)
     field = torch.ones(1, *GRID.shape)
-    field[0, :, 17] = -1.0  # the cells with y in [0, 1)
+    field[0, :, 18] = -1.0  # the cells with y in [0, 1)
     m = trajectory_metrics(traj, gt, torch.tensor([[True, False]]), field, GRID)
     assert m["coverage"].item() == pytest.approx(1.0)
     assert m["n_gt_frames"].item() == 1
